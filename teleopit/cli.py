@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "play": ("teleopit_agents.play", "main", "a policy tracking a clip, to an MP4"),
     "bench tracking": ("benchmarks.bench_tracking", "main", "SR / MPJPE tables over 10 s windows"),
     "retarget-body": ("teleopit_envs.body.cli", "retarget_main", "human BVH -> G1 clip with mink"),
+    "retarget-session": ("teleopit_teleop.session_clip", "main", "teleop session (or 'builtin') -> G1 clip, the live retargeting path"),
     "bench body-retarget": ("teleopit_envs.body.cli", "bench_main", "body retargeting frames/s and quality"),
     "bench ppo": ("benchmarks.bench_ppo", "main", "end-to-end PPO env-steps/s, TorchRL vs SB3"),
     "bench ablation": ("benchmarks.bench_ablation", "main", "the paper's ablation table (full / w/o history / w/o rewind)"),

@@ -47,6 +47,11 @@ class RetargetConfig:
         gap_s: an input gap longer than this resets smoothing and ground calibration.
         ground_window: frames used to calibrate the ground offset after a (re)start.
         solver: QP solver name (qpsolvers).
+        max_joint_speed: cap on every hinge joint's speed (rad/s) between consecutive frames, as a mink
+            ``VelocityLimit`` over the frame's interval (0 disables it; the first frame after a (re)start is
+            never capped). Without it, an arm raised overhead sits near a singularity where one frame's
+            least-squares step can swing the shoulder yaw from one limit to the other (measured on the
+            builtin operator's wave: 194 rad/s).
     """
 
     max_iterations: int = 4
@@ -57,11 +62,12 @@ class RetargetConfig:
     gap_s: float = 0.15
     ground_window: int = 6
     solver: str = "daqp"
+    max_joint_speed: float = 20.0
 
     def __post_init__(self) -> None:
         if self.max_iterations < 1:
             raise ValueError(f"RetargetConfig.max_iterations must be >= 1, got {self.max_iterations}")
-        for name in ("tolerance", "damping", "posture_cost", "lowpass_hz"):
+        for name in ("tolerance", "damping", "posture_cost", "lowpass_hz", "max_joint_speed"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"RetargetConfig.{name} must be >= 0, got {getattr(self, name)}")
         if not self.gap_s > 0:
@@ -122,6 +128,11 @@ class BodyRetargeter:
         posture.set_target(self._q_rest)
         self._all_tasks: list = self._tasks + ([self._head_task] if self._head_task else []) + [posture]
         self._limits = [mink.ConfigurationLimit(model)]
+        self._speed_limits = self._limits
+        if config.max_joint_speed > 0:
+            hinges = {model.joint(j).name: config.max_joint_speed for j in range(model.njnt)
+                      if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}  # fmt: skip
+            self._speed_limits = self._limits + [mink.VelocityLimit(model, hinges)]
         self._site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, task_site(t.name)) for t in self.calib.tasks])
         self._pos_tasks = np.array([t.position_weight > 0 for t in self.calib.tasks])
         self._filter = PoseLowPass(config.lowpass_hz)
@@ -230,7 +241,7 @@ class BodyRetargeter:
                 task.set_target(cfg.get_transform_frame_to_world(task.frame_name, "site"))
         if self._head_task is not None:
             self._set_head(frame)
-        self._solve()
+        self._solve(dt)
 
         q = cfg.q.copy()
         qadr = self.ik.qpos_adr
@@ -271,11 +282,19 @@ class BodyRetargeter:
         pos = cfg.get_transform_frame_to_world(self._head_task.frame_name, "site").translation()
         self._head_task.set_target(_se3(pos, qm.multiply(quat, self.calib.head_offset_wxyz)))
 
-    def _solve(self) -> None:
+    def _solve(self, frame_dt: float = 0.0) -> None:
+        """``max_iterations`` IK steps; with ``frame_dt > 0`` their joint motion is capped by the speed limit.
+
+        mink's QP solves for the step dq and returns dq / dt, so a step of ``dt = frame_dt / iterations``
+        (instead of 1) changes only what the ``VelocityLimit`` allows: dq <= max_joint_speed * dt.
+        """
         cfg, c = self.configuration, self.config
+        capped = frame_dt > 0.0 and self._speed_limits is not self._limits
+        dt = frame_dt / c.max_iterations if capped else 1.0
+        limits = self._speed_limits if capped else self._limits
         for _ in range(c.max_iterations):
-            vel = mink.solve_ik(cfg, self._all_tasks, 1.0, solver=c.solver, damping=c.damping, limits=self._limits)
-            cfg.integrate_inplace(vel, 1.0)
+            vel = mink.solve_ik(cfg, self._all_tasks, dt, solver=c.solver, damping=c.damping, limits=limits)
+            cfg.integrate_inplace(vel, dt)
             self.stats.iterations += 1
-            if float(np.linalg.norm(vel)) < c.tolerance:
+            if float(np.linalg.norm(vel)) * dt < c.tolerance:
                 break

@@ -1,7 +1,9 @@
 """Dataset specs (which clips train, validate, test) and 10 s evaluation windows.
 
 A spec is a TOML file (``assets/datasets/default.toml``) mapping split names to clip entries
-``{file, range=[start_frac, end_frac)}``. With no data root, every split is the built-in synthetic set.
+``{file, range=[start_frac, end_frac)}``. A file is relative to the data root, or, prefixed ``assets:``,
+to the project's ``assets/`` folder (clips the project generates itself, e.g. ``assets:motions/builtin/standing.npz``).
+With no data root, every split is the built-in synthetic set.
 """
 
 from __future__ import annotations
@@ -19,6 +21,16 @@ from teleopit_envs.paths import ASSETS_DIR, data_root
 
 DEFAULT_SPEC = ASSETS_DIR / "datasets" / "default.toml"
 BUILTIN = "builtin"
+ASSETS_PREFIX = "assets:"
+
+
+def resolve_clip_file(file: str, root: Path | None) -> Path:
+    """A spec entry's path: ``assets:REL`` under the project's assets, anything else under the data root."""
+    if file.startswith(ASSETS_PREFIX):
+        return ASSETS_DIR / file[len(ASSETS_PREFIX):]
+    if root is None:
+        raise MotionFileError(f"clip {file!r} is relative to the data root, and none is set (TELEOPIT_DATA)")
+    return root / file
 
 
 @dataclass(frozen=True)
@@ -91,10 +103,10 @@ def load_split(split: str = "train", spec: DatasetSpec | str | Path | None = Non
     from teleopit_envs.motion.synthetic import builtin_clips
 
     root = root if root is not None else data_root()
-    if split == BUILTIN or root is None:
+    if split == BUILTIN or (root is None and spec is None):
         return builtin_clips()
     spec = spec if isinstance(spec, DatasetSpec) else DatasetSpec.load(spec or DEFAULT_SPEC)
-    return [cut(load_motion(root / ref.file), ref.start_frac, ref.end_frac) for ref in spec.split(split)]
+    return [cut(load_motion(resolve_clip_file(ref.file, root)), ref.start_frac, ref.end_frac) for ref in spec.split(split)]
 
 
 def load_motions(motions: str | Path | list[MotionClip] | None, split: str = "train") -> list[MotionClip]:

@@ -96,3 +96,33 @@ def test_lowpass_retargeter_smooths_and_resets_on_backwards_time(motion):
     assert abs(a.root_pos_w[2] - b.root_pos_w[2]) > 0.05  # lagging behind the jump
     rt.step(_shifted(motion.frame(6), 0.2, t=0.0))  # time went backwards: reset
     assert rt.stats.resets == 1
+
+
+def _arm_flung(frame, side="Right"):
+    """``frame`` with one arm's elbow, wrist and hand moved 0.5 m up and forward (a one-frame jump)."""
+    pos = frame.joint_pos_w.copy()
+    for name in (f"{side}Elbow", f"{side}Wrist"):
+        pos[frame.index(name)] += np.array([0.4, 0.0, 0.5])
+    return dataclasses.replace(frame, joint_pos_w=pos)
+
+
+@pytest.mark.parametrize("max_speed", [0.0, 5.0])
+def test_joint_speed_cap_bounds_one_frames_motion(motion, max_speed):
+    rt = _retargeter(motion, max_joint_speed=max_speed, max_iterations=8)
+    for k in range(10):
+        rt.step(motion.frame(k))
+    before = rt.step(motion.frame(10)).joint_pos.copy()
+    dt = 1.0 / motion.fps
+    after = rt.step(_arm_flung(motion.frame(11))).joint_pos
+    step = np.abs(after - before).max()
+    if max_speed > 0:
+        assert step <= max_speed * dt + 1e-6  # the mink VelocityLimit over the frame interval
+    else:
+        assert step > 5.0 * dt  # uncapped, the same jump moves a joint further than the cap allows
+
+
+def test_first_frame_is_never_speed_capped(motion):
+    # From the rest pose to the first frame the retargeter must move freely (no interval to cap over).
+    capped = _retargeter(motion, max_joint_speed=1.0, max_iterations=8).step(motion.frame(0)).joint_pos
+    free = _retargeter(motion, max_joint_speed=0.0, max_iterations=8).step(motion.frame(0)).joint_pos
+    np.testing.assert_allclose(capped, free, atol=1e-9)

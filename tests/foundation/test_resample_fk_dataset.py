@@ -83,3 +83,20 @@ def test_builtin_clips_are_synthetic_and_valid():
         validate_clip(c)
     squat = next(c for c in clips if c.name == "squat")
     assert squat.root_pos[:, 2].max() - squat.root_pos[:, 2].min() > 0.15
+
+
+def test_assets_prefix_resolves_under_the_project_assets(tmp_path):
+    from teleopit_envs.motion.dataset import resolve_clip_file
+    from teleopit_envs.motion.synthetic import BUILTIN_DIR
+    from teleopit_envs.paths import ASSETS_DIR
+
+    assert resolve_clip_file("assets:motions/builtin/squat.npz", None) == ASSETS_DIR / "motions/builtin/squat.npz"
+    assert resolve_clip_file("motions/x.csv", tmp_path) == tmp_path / "motions/x.csv"
+    with pytest.raises(Exception, match="TELEOPIT_DATA"):
+        resolve_clip_file("motions/x.csv", None)
+    spec = tmp_path / "spec.toml"
+    spec.write_text('[splits.train]\nclips = [{ file = "assets:motions/builtin/squat.npz", range = [0.0, 0.5] }]\n')
+    (clip,) = load_split("train", spec=spec, root=tmp_path)
+    full = np.load(BUILTIN_DIR / "squat.npz")
+    n = full["joint_pos"].shape[0]
+    np.testing.assert_allclose(clip.joint_pos, full["joint_pos"][: int(round(0.5 * n))])
