@@ -500,8 +500,8 @@ def gap_markdown(default: dict, with_hands: dict, gap: dict) -> list[str]:
     """The sim-to-sim section: each metric on the training G1, on the teleop G1, and the gap."""
     lines = ["## Sim-to-sim: the training G1 vs the teleop G1 (hands + neck mount)", "",
              "Same windows, same policies; gap = with-hands minus default.", "",
-             "| subset | method | SR default | SR with-hands | SR gap | survival default | survival with-hands | survival gap "
-             "| MPJPE gap (m) |", "|" + "---|" * 9]
+             ("| subset | method | SR default | SR with-hands | SR gap | survival default | survival with-hands | survival gap "
+              "| MPJPE gap (m) |"), "|" + "---|" * 9]
     for subset, entries in gap.items():
         for pol, g in entries.items():
             d, h = default[subset][pol], with_hands[subset][pol]

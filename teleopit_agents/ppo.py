@@ -200,7 +200,7 @@ def _xml_sha256() -> str | None:
 
     try:
         return xml_sha256()
-    except Exception:  # the model file is not reachable: nothing to record
+    except Exception:  # noqa: BLE001 - any failure to reach the model file (missing, download refused): nothing to record
         return None
 
 
@@ -268,7 +268,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
                tk.value, "loc", "scale"]
     writer = _tensorboard(log_dir)
     csv_path = log_dir / "progress.csv"
-    csv_file = open(csv_path, "a", newline="")
+    csv_file = open(csv_path, "a", newline="")  # noqa: SIM115 - open for the whole run, closed in the finally below
     csv_writer = None
     bar = _progress(cfg.total_env_steps, step, progress)
     row: dict = {}
@@ -377,7 +377,7 @@ def _stop_on_sigterm() -> None:
 def _tensorboard(log_dir: Path):
     try:
         from torch.utils.tensorboard import SummaryWriter
-    except Exception:  # tensorboard missing: CSV only
+    except ImportError:  # tensorboard missing: CSV only
         return None
     return SummaryWriter(str(log_dir / "tb"))
 

@@ -41,7 +41,7 @@ class BatchedTrackingEnv(EnvBase):
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = self.batch_size[0]
         mask = None
-        if tensordict is not None and "_reset" in tensordict.keys():
+        if tensordict is not None and "_reset" in tensordict:
             mask = tensordict.get("_reset").reshape(-1).cpu().numpy().astype(bool)
         if not self._started or mask is None:
             obs, info = self.vec.reset(seed=self._seed)

@@ -94,7 +94,7 @@ def build_reference(clip: MotionClip, fps: float = 50.0, smoothing_window: int =
         try:
             with np.load(path) as z:
                 arrays = {k: z[k] for k in z.files}
-        except Exception:
+        except Exception:  # noqa: BLE001 - a corrupt or partial cache file of any kind is recomputed
             arrays = None
     if arrays is None:
         dt = 1.0 / fps

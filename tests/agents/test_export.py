@@ -37,7 +37,7 @@ def test_export_round_trip(tmp_path):
 
 
 def test_nohistory_policy_ignores_history(tmp_path):
-    path, actor = _checkpoint(tmp_path, "Teleopit/G1Track-NoHistory-v0")
+    path, _actor = _checkpoint(tmp_path, "Teleopit/G1Track-NoHistory-v0")
     written = export(path, tmp_path / "p", formats=("torchscript",))
     pol = TrackingPolicy.load(written["torchscript"])
     obs, hist = example_inputs(3)

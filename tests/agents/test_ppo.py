@@ -126,7 +126,7 @@ def test_compute_values_equals_the_critic_on_every_next_observation(tmp_path):
 def test_kl_comes_from_the_loss_forward_pass(tmp_path):
     """The hook sees the actor's output of the loss's own forward: the same (loc, scale) as a separate pass."""
     cfg = toy_cfg(tmp_path)
-    actor, critic = ppo.make_models(cfg)
+    actor, _critic = ppo.make_models(cfg)
     seen = ppo.LastOutput(actor)
     obs = torch.randn(5, actor.body.obs_norm.mean.shape[0])
     hist = torch.randn(5, 10, obs.shape[1]) if cfg.use_history else None

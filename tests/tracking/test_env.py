@@ -51,7 +51,7 @@ def _rollout(env, steps=30, seed=0):
     out = [obs["policy"].copy()]
     rng = np.random.default_rng(1)
     for _ in range(steps):
-        obs, r, te, tr, info = env.step(rng.normal(size=29).astype(np.float32) * 0.3)
+        obs, r, te, tr, _info = env.step(rng.normal(size=29).astype(np.float32) * 0.3)
         out.append(np.concatenate([obs["policy"], [r, te, tr]]))
         if te or tr:
             obs, _ = env.reset()
