@@ -26,8 +26,13 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
+# The main job: the live teleop runtime on the simulated G1, driven by the builtin replayed operator over the
+# real bridge protocol on loopback (no headset), recorded to MCAP, exported to LeRobot v3.0 and read back.
 demo: venv
-	$(VENV)/bin/teleopit demo --out out/demo.mp4
+	mkdir -p out
+	$(VENV)/bin/teleopit teleop --input replay:builtin --robot sim --record out/session.mcap --viewer none --duration 20
+	$(VENV)/bin/teleopit export-lerobot out/session.mcap --out out/lerobot
+	$(VENV)/bin/teleopit recording inspect out/session.mcap --lerobot out/lerobot
 
 # The viewer's browser test needs Debian's chromium (and its MuJoCo-window test Xvfb); where apt-get cannot
 # install them (not root, no Debian) those two tests skip with the reason.

@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "xr-send": ("teleopit_teleop.cli", "xr_send_main", "play a recording to the bridge as a headset would"),
     "bvh-send": ("teleopit_teleop.inputs.bvh", "bvh_send_main", "play a BVH file over UDP to 127.0.0.1 (the bvh-udp input)"),
     "recording repair": ("teleopit_teleop.cli", "recording_repair_main", "recover an unfinished MCAP file"),
+    "recording inspect": ("teleopit_teleop.recording.inspect", "main", "read a session (and its LeRobot export) back: shapes, modes, tracking"),
     "teleop": ("teleopit_teleop.cli", "teleop_main", "the live teleop runtime"),
     "export-lerobot": ("teleopit_teleop.cli", "export_lerobot_main", "recorded sessions -> a LeRobot v3.0 dataset"),
     "bench teleop": ("teleopit_teleop.bench_teleop", "main", "teleop latency per path and loop rates"),
