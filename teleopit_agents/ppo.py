@@ -273,7 +273,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     bar = _progress(cfg.total_env_steps, step, progress)
     row: dict = {}
     ckpt = log_dir / "checkpoint.pt"
-    _stop_on_sigterm()
+    stop = StopRequest().install()
     t_start = time.perf_counter()
     wall = lambda: wall0 + time.perf_counter() - t_start
     t_collect0 = time.perf_counter()
@@ -342,12 +342,13 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
                                  "len": f"{row.get('episode_length', math.nan):.0f}", "timeout": f"{row.get('timeout_share', math.nan):.2f}"})
             if iteration % cfg.checkpoint_every == 0:
                 save_checkpoint(ckpt, cfg, actor, critic, optim, step, iteration, lr, env, wall())
-            if (max_iterations is not None and iteration >= max_iterations) or step >= cfg.total_env_steps:
+            if (max_iterations is not None and iteration >= max_iterations) or step >= cfg.total_env_steps or stop.requested:
                 break
             t_collect0 = time.perf_counter()
     except KeyboardInterrupt:
         print("\ninterrupted: saving checkpoint")
     finally:
+        stop.uninstall()
         save_checkpoint(ckpt, cfg, actor, critic, optim, step, iteration, lr, env, wall())
         csv_file.close()
         if writer is not None:
@@ -359,19 +360,40 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     return row
 
 
-def _stop_on_sigterm() -> None:
-    """SIGTERM (and SIGINT, which a background job ignores) end training like Ctrl-C: checkpoint, then exit."""
-    import signal
-    import threading
+class StopRequest:
+    """SIGTERM / SIGINT (Ctrl-C) end training at the next iteration boundary: checkpoint, then exit.
 
-    if threading.current_thread() is not threading.main_thread():
-        return
+    The first signal only sets ``requested``, so the checkpoint holds a whole iteration (raising inside the
+    update left the parameters half-stepped, and TorchRL's loss turned the interrupt into an unrelated
+    ``RuntimeError`` on its way out); a second signal stops at once (``KeyboardInterrupt``).
+    """
 
-    def _raise(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: dict = {}
 
-    signal.signal(signal.SIGTERM, _raise)
-    signal.signal(signal.SIGINT, _raise)
+    def handle(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt(f"signal {signum} (second)")
+        self.requested = True
+        print(f"\nsignal {signum}: stopping after this iteration (again to stop now)", flush=True)
+
+    def install(self) -> StopRequest:
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                self._previous[sig] = signal.signal(sig, self.handle)
+        return self
+
+    def uninstall(self) -> None:
+        """Put back the handlers that were there before (training inside a larger program)."""
+        import signal
+
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
 
 
 def _tensorboard(log_dir: Path):

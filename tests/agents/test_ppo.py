@@ -157,3 +157,32 @@ def test_presets_and_overrides():
     assert cpu.ppo.lr == 3e-4 and cpu.num_envs == 64 and cpu.ppo.epochs == 5 and cpu.ppo.minibatches == 4
     with pytest.raises(ValueError, match="no field 'bogus'"):
         apply_overrides(cpu, ["bogus=1"])
+
+
+def test_sigterm_stops_at_an_iteration_boundary_with_a_whole_checkpoint(tmp_path):
+    import csv
+    import os
+    import signal
+    import threading
+    import time
+
+    cfg = toy_cfg(tmp_path, checkpoint_every=1000)
+    csv_path = tmp_path / "run" / "progress.csv"
+    before = signal.getsignal(signal.SIGTERM)
+
+    def send_when_logging():
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3:  # header + 2 iterations
+                os.kill(os.getpid(), signal.SIGTERM)
+                return
+            time.sleep(0.01)
+
+    threading.Thread(target=send_when_logging, daemon=True).start()
+    row = ppo.train(cfg, max_iterations=10_000, progress=False)
+    rows = list(csv.DictReader(open(csv_path)))
+    ck = ppo.load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    assert row["iteration"] < 10_000
+    assert ck["iteration"] == row["iteration"] == int(rows[-1]["iteration"])
+    assert ck["env_steps"] == int(rows[-1]["env_steps"])
+    assert signal.getsignal(signal.SIGTERM) is before  # the caller's handler is back
