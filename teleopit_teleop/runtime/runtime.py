@@ -21,7 +21,8 @@ from teleopit_teleop.runtime.modes import KEYS, Mode, ModeMachine
 from teleopit_teleop.runtime.safety import SafetyConfig
 from teleopit_teleop.runtime.workers import SWITCH_INTERVAL_S, EventLog, Supervisor, Worker
 
-DEFAULT_POLICY = Path(__file__).resolve().parents[2] / "assets" / "policies" / "g1track.pt"
+DEFAULT_POLICY = Path(__file__).resolve().parents[2] / "assets" / "policies" / "g1track_teleop.pt"
+"""The teleop policy: the shipped tracker fine-tuned on what a standing operator sends (docs/agents.md)."""
 
 
 def limit_threads() -> None:
