@@ -3,7 +3,7 @@
 A spec is a TOML file (``assets/datasets/default.toml``) mapping split names to clip entries
 ``{file, range=[start_frac, end_frac)}``. A file is relative to the data root, or, prefixed ``assets:``,
 to the project's ``assets/`` folder (clips the project generates itself, e.g. ``assets:motions/builtin/standing.npz``).
-With no data root, every split is the built-in synthetic set.
+With no data root and no spec named, every split is the built-in synthetic set.
 """
 
 from __future__ import annotations
@@ -106,7 +106,11 @@ def load_split(split: str = "train", spec: DatasetSpec | str | Path | None = Non
     if split == BUILTIN or (root is None and spec is None):
         return builtin_clips()
     spec = spec if isinstance(spec, DatasetSpec) else DatasetSpec.load(spec or DEFAULT_SPEC)
-    return [cut(load_motion(resolve_clip_file(ref.file, root)), ref.start_frac, ref.end_frac) for ref in spec.split(split)]
+    try:
+        paths = [resolve_clip_file(ref.file, root) for ref in spec.split(split)]
+    except MotionFileError as exc:
+        raise MotionFileError(f"{spec.path}: splits.{split}: {exc}") from exc
+    return [cut(load_motion(path), ref.start_frac, ref.end_frac) for path, ref in zip(paths, spec.split(split))]
 
 
 def load_motions(motions: str | Path | list[MotionClip] | None, split: str = "train") -> list[MotionClip]:
