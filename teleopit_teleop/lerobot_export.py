@@ -29,6 +29,7 @@ import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -55,6 +56,7 @@ class Episode:
     camera_frames: int
     tick_ns: np.ndarray | None = None  # (T,) log times of the ticks
     camera: tuple[np.ndarray, list[bytes]] | None = None  # log times (C,), JPEG bytes
+    modes: tuple[str, ...] = ()  # (T,) the runtime mode of each tick ("" where the state carries none)
 
 
 def read_session(path: str | Path) -> Episode:
@@ -65,7 +67,7 @@ def read_session(path: str | Path) -> Episode:
     """
     from mcap.reader import make_reader
 
-    ticks: dict[int, dict[str, list[float]]] = defaultdict(dict)
+    ticks: dict[int, dict[str, Any]] = defaultdict(dict)
     cams = 0
     cam_t: list[int] = []
     cam_jpeg: list[bytes] = []
@@ -73,7 +75,9 @@ def read_session(path: str | Path) -> Episode:
         with open(path, "rb") as fh:
             for _, channel, message in make_reader(fh).iter_messages():
                 if channel.topic == ROBOT_STATE:
-                    ticks[message.log_time]["state"] = json.loads(message.data)["joint_pos"]
+                    msg = json.loads(message.data)
+                    ticks[message.log_time]["state"] = msg["joint_pos"]
+                    ticks[message.log_time]["mode"] = msg.get("mode", "")
                 elif channel.topic == REFERENCE_ACTION:
                     ticks[message.log_time]["action"] = json.loads(message.data)["action"]
                 elif channel.topic == CAMERA_NECK:
@@ -93,7 +97,8 @@ def read_session(path: str | Path) -> Episode:
     t = np.array([r[0] for r in rows], dtype=np.int64)
     return Episode(str(path), (t - t[0]) * 1e-9, np.array([v["state"] for _, v in rows]),
                    np.array([v["action"] for _, v in rows]), cams, t,
-                   (np.array(cam_t, dtype=np.int64), cam_jpeg) if cam_jpeg else None)  # fmt: skip
+                   (np.array(cam_t, dtype=np.int64), cam_jpeg) if cam_jpeg else None,
+                   tuple(v["mode"] for _, v in rows))  # fmt: skip
 
 
 VIDEO_KEY = "observation.images.neck"

@@ -42,55 +42,44 @@ class SessionSummary:
 
 
 def inspect_session(path: str | Path) -> SessionSummary:
-    """Read ``path`` (a finished MCAP; an unfinished one needs ``teleopit recording repair``)."""
+    """Read ``path`` (a finished MCAP; an unfinished one needs ``teleopit recording repair``).
+
+    The synchronised ticks are the ones the LeRobot export reads (:func:`~teleopit_teleop.lerobot_export.read_session`);
+    the per-topic counts come from the file's summary statistics.
+
+    Raises:
+        ValueError: unreadable file, no tick with both a state and a reference, or widths varying within it.
+    """
     from mcap.reader import make_reader
 
+    from teleopit_teleop.lerobot_export import read_session
+
     out = SessionSummary(str(path))
-    ticks: dict[int, dict] = {}
-    mode_at: list[tuple[int, str]] = []
     try:
         with open(path, "rb") as fh:
-            for _, channel, message in make_reader(fh).iter_messages():
-                topic = channel.topic
-                out.counts[topic] = out.counts.get(topic, 0) + 1
-                if topic == ROBOT_STATE:
-                    msg = json.loads(message.data)
-                    ticks.setdefault(message.log_time, {})["state"] = msg["joint_pos"]
-                    if "mode" in msg:
-                        mode_at.append((message.log_time, msg["mode"]))
-                elif topic == REFERENCE_ACTION:
-                    ticks.setdefault(message.log_time, {})["action"] = json.loads(message.data)["action"]
-    except Exception as exc:  # noqa: BLE001 - any reader failure is reported with the file's name
+            summary = make_reader(fh).get_summary()
+    except Exception as exc:  # any reader failure is reported with the file name
         raise ValueError(f"{path}: cannot read MCAP ({exc}); an unfinished file needs `teleopit recording repair`") from exc
-    for topic in (ROBOT_STATE, REFERENCE_ACTION):
-        if not out.counts.get(topic):
-            out.problems.append(f"no {topic} message")
-    rows = [(t, v) for t, v in sorted(ticks.items()) if "state" in v and "action" in v]
-    out.synced_ticks = len(rows)
-    if not rows:
-        return out
-    widths = {(len(v["state"]), len(v["action"])) for _, v in rows}
-    if len(widths) != 1:
-        out.problems.append(f"state/action widths vary: {sorted(widths)}")
-    out.state_width, out.action_width = max(widths)
+    if summary is not None and summary.statistics is not None:
+        for cid, n in summary.statistics.channel_message_counts.items():
+            topic = summary.channels[cid].topic
+            out.counts[topic] = out.counts.get(topic, 0) + n
+    ep = read_session(path)
+    out.synced_ticks = len(ep.timestamps_s)
+    out.state_width, out.action_width = ep.state.shape[1], ep.action.shape[1]
     if out.action_width != out.state_width + ROOT_WIDTH:
         out.problems.append(f"/reference/action width {out.action_width} != {ROOT_WIDTH} + /robot/state width {out.state_width}")
-    t0 = rows[0][0]
-    out.duration_s = (rows[-1][0] - t0) * 1e-9
-    modes = dict(mode_at)
-    errors = []
-    for k, (t, v) in enumerate(rows):
-        mode = modes.get(t, "")
-        dt = ((rows[k + 1][0] - t) * 1e-9) if k + 1 < len(rows) else 0.0
-        out.mode_s[mode] = out.mode_s.get(mode, 0.0) + dt
-        if mode == "DAMPING" and out.first_damping_s is None:
-            out.first_damping_s = (t - t0) * 1e-9
-        if mode == "MOCAP" and len(v["state"]) >= NUM_BODY and len(v["action"]) >= ROOT_WIDTH + NUM_BODY:
-            q = np.asarray(v["state"][:NUM_BODY])
-            q_ref = np.asarray(v["action"][ROOT_WIDTH:ROOT_WIDTH + NUM_BODY])
-            errors.append(np.abs(q - q_ref).mean())
-    out.final_mode = modes.get(rows[-1][0], "")
-    out.mocap_joint_error_rad = float(np.mean(errors)) if errors else None
+    out.duration_s = float(ep.timestamps_s[-1])
+    dt = np.append(np.diff(ep.timestamps_s), 0.0)  # each tick's mode lasts until the next tick
+    for mode, d in zip(ep.modes, dt):
+        out.mode_s[mode] = out.mode_s.get(mode, 0.0) + float(d)
+    damping = [k for k, m in enumerate(ep.modes) if m == "DAMPING"]
+    out.first_damping_s = float(ep.timestamps_s[damping[0]]) if damping else None
+    out.final_mode = ep.modes[-1] if ep.modes else ""
+    mocap = np.array([m == "MOCAP" for m in ep.modes], dtype=bool)
+    if mocap.any() and out.state_width >= NUM_BODY and out.action_width >= ROOT_WIDTH + NUM_BODY:
+        q, q_ref = ep.state[mocap, :NUM_BODY], ep.action[mocap, ROOT_WIDTH:ROOT_WIDTH + NUM_BODY]
+        out.mocap_joint_error_rad = float(np.abs(q - q_ref).mean())
     return out
 
 

@@ -180,7 +180,7 @@ def test_sigterm_stops_at_an_iteration_boundary_with_a_whole_checkpoint(tmp_path
 
     threading.Thread(target=send_when_logging, daemon=True).start()
     row = ppo.train(cfg, max_iterations=10_000, progress=False)
-    rows = list(csv.DictReader(open(csv_path)))
+    rows = list(csv.DictReader(csv_path.read_text().splitlines()))
     ck = ppo.load_checkpoint(tmp_path / "run" / "checkpoint.pt")
     assert row["iteration"] < 10_000
     assert ck["iteration"] == row["iteration"] == int(rows[-1]["iteration"])
