@@ -1,7 +1,8 @@
 """Readers for the motion formats in the shared data, each returning a validated :class:`MotionClip`.
 
-* G1 CSV (LAFAN1 / BONES-SEED retargets): 36 columns per row, root xyz (m), root quaternion
-  **x, y, z, w**, 29 joint positions in the G1 model order; 30 fps (no header).
+* G1 CSV (LAFAN1, BONES-SEED, G1 Moves, Unitree dances, Kimodo): 36 columns per row, root xyz (m),
+  root quaternion, 29 joint positions in the G1 model order, no header. The frame rate and quaternion
+  order are declared per folder (:mod:`teleopit_envs.motion.csv_format`; default 30 fps, x, y, z, w).
 * PICO-teleop pickle (TWIST2): dict with ``fps``, ``root_pos (T,3)``, ``root_rot (T,4)`` (x,y,z,w),
   ``dof_pos (T,29)``; read with a numpy-only unpickler.
 * mjlab / BeyondMimic NPZ: ``fps``, ``joint_pos (T,29)``, ``body_pos_w (T,B,3)``, ``body_quat_w (T,B,4)``
@@ -17,19 +18,27 @@ import numpy as np
 
 from teleopit_envs.math.quat import xyzw_to_wxyz
 from teleopit_envs.motion.clip import CLIP_FORMAT, MotionClip, load_clip
+from teleopit_envs.motion.csv_format import CsvFormat, csv_format_for
 from teleopit_envs.motion.errors import MotionFileError
+from teleopit_envs.motion.repair import repair_joint_flips
 from teleopit_envs.motion.safe_pickle import load_numpy_pickle
 from teleopit_envs.motion.validate import ValidationConfig, validate_clip
 from teleopit_envs.robots.g1_constants import JOINT_NAMES, NUM_JOINTS
 
 CSV_COLUMNS = 7 + NUM_JOINTS  # 36
-CSV_FPS = 30.0
 MOTION_SUFFIXES = (".csv", ".pkl", ".npz")
 
 
-def read_g1_csv(path: str | Path, fps: float = CSV_FPS) -> MotionClip:
-    """Parse a G1 CSV without validation (see :func:`load_motion`)."""
+def read_g1_csv(path: str | Path, fmt: CsvFormat | None = None) -> MotionClip:
+    """Parse a G1 CSV without validation (see :func:`load_motion`); ``fmt`` defaults to the folder's declaration."""
     path = Path(path)
+    fmt = fmt if fmt is not None else csv_format_for(path)
+    try:  # numpy's C parser; any irregular file goes through the line-by-line reader below for a precise error
+        a = np.loadtxt(path, delimiter=",", dtype=np.float64, ndmin=2)
+        if a.shape[1] == CSV_COLUMNS and a.shape[0] >= 2:
+            return _csv_clip(path, a, fmt)
+    except ValueError:
+        pass
     rows = []
     with open(path, encoding="utf-8") as f:
         for lineno, line in enumerate(f, start=1):
@@ -39,15 +48,19 @@ def read_g1_csv(path: str | Path, fps: float = CSV_FPS) -> MotionClip:
             cells = line.split(",")
             if len(cells) != CSV_COLUMNS:
                 raise MotionFileError(f"{path}: line {lineno}: {len(cells)} columns, expected {CSV_COLUMNS} "
-                                      "(root xyz, quaternion xyzw, 29 joints)")
+                                      f"(root xyz, quaternion {fmt.quat}, 29 joints)")
             try:
                 rows.append([float(c) for c in cells])
             except ValueError as exc:
                 raise MotionFileError(f"{path}: line {lineno}: not a number ({exc})") from exc
     if len(rows) < 2:
         raise MotionFileError(f"{path}: {len(rows)} rows, need at least 2")
-    a = np.asarray(rows)
-    return MotionClip(path.stem, fps, a[:, :3], xyzw_to_wxyz(a[:, 3:7]), a[:, 7:], JOINT_NAMES, str(path))
+    return _csv_clip(path, np.asarray(rows), fmt)
+
+
+def _csv_clip(path: Path, a: np.ndarray, fmt: CsvFormat) -> MotionClip:
+    quat_wxyz = xyzw_to_wxyz(a[:, 3:7]) if fmt.quat == "xyzw" else a[:, 3:7]
+    return MotionClip(path.stem, fmt.fps, a[:, :3], quat_wxyz, a[:, 7:], JOINT_NAMES, str(path))
 
 
 def read_pico_pickle(path: str | Path) -> MotionClip:
@@ -110,8 +123,14 @@ def read_motion(path: str | Path) -> MotionClip:
 
 
 def load_motion(path: str | Path, validation: ValidationConfig = ValidationConfig()) -> MotionClip:
-    """Read and validate a motion file of any supported format (joints in model order)."""
-    return validate_clip(read_motion(path).in_model_order(), validation)
+    """Read and validate a motion file of any supported format (joints in model order).
+
+    A CSV whose folder declares ``repair_joint_flips`` has its single-frame IK flips blended out first.
+    """
+    clip = read_motion(path).in_model_order()
+    if Path(path).suffix.lower() == ".csv" and csv_format_for(path).repair_joint_flips:
+        clip = repair_joint_flips(clip)
+    return validate_clip(clip, validation)
 
 
 def find_motion_files(root: str | Path) -> list[Path]:
