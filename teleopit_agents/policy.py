@@ -1,6 +1,13 @@
-"""``TrackingPolicy``: load an exported tracking policy and run it on numpy observations.
+"""Load a tracking policy with its contract and run it on numpy observations.
 
-Used by the benchmarks and the teleop runtime. Accepts TorchScript ``.pt`` and ``torch.export`` ``.pt2``.
+Used by the benchmarks and the teleop runtime.
+
+* :class:`TrackingPolicy`: our exports, TorchScript ``.pt`` and ``torch.export`` ``.pt2``; ``.contract`` is
+  the ``contract`` key of the ``.json`` beside it, else the paper's contract (exports older than contracts).
+* :class:`OnnxTwist2Policy`: TWIST2's released ONNX (one input ``(B, 1432)``), ``.contract`` the built-in
+  TWIST2 contract (:mod:`teleopit_envs.tracking.twist2`).
+* :func:`load_policy`: either, from a path or the name ``twist2`` (``twist2-xml``: the same network with the
+  contract of TWIST2's own MuJoCo model).
 """
 
 from __future__ import annotations
@@ -16,10 +23,13 @@ class TrackingPolicy:
     """``policy(obs (B,167), obs_history (B,10,167)) -> actions (B,29)``, deterministic, numpy in and out."""
 
     def __init__(self, module, meta: dict | None = None, path: str = ""):
+        from teleopit_envs.tracking.contract import contract_from_export_meta
+
         self.module = module
         self.meta = meta or {}
         self.path = path
         self.use_history = bool(self.meta.get("use_history", True))
+        self.contract = contract_from_export_meta(self.meta, path)
 
     @staticmethod
     def load(path: str | Path) -> TrackingPolicy:
@@ -32,6 +42,8 @@ class TrackingPolicy:
             meta = json.loads(side.read_text())
         if path.suffix == ".pt2":
             module = torch.export.load(str(path)).module()
+        elif path.suffix == ".onnx":
+            return load_policy(path)
         elif path.suffix == ".pt":
             extra = {"meta.json": ""}
             module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
@@ -66,3 +78,73 @@ class TrackingPolicy:
     def act_from_env_obs(self, obs: dict) -> np.ndarray:
         """Actions from an env observation dict (``policy`` and, if present, ``policy_history``)."""
         return self(obs["policy"], obs.get("policy_history"))
+
+
+# ----------------------------------------------------------------------------- external trackers
+TWIST2_NAMES = {"twist2": "g1_mjlab", "twist2-xml": "twist2_g1_sim2sim_29dof"}
+
+
+class OnnxTwist2Policy:
+    """TWIST2's released tracker: ``policy(obs (B, 1432)) -> raw actions (B, 29)`` through onnxruntime.
+
+    The normaliser is inside the graph (feed raw observations); the output is the deterministic mean,
+    before TWIST2's clip (the contract's ``actuation.action_clip``).
+    """
+
+    def __init__(self, path: str | Path, contract, threads: int = 1):
+        try:
+            import onnxruntime as ort
+        except ImportError as exc:  # pragma: no cover - installed with the [export] extra
+            raise ImportError("running an ONNX policy needs onnxruntime: pip install -e '.[export]'") from exc
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = max(1, int(threads))
+        opts.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+        inputs = self.session.get_inputs()
+        if len(inputs) != 1 or inputs[0].shape[-1] != contract.obs_dim:
+            shapes = [(i.name, i.shape) for i in inputs]
+            raise ValueError(f"{path}: inputs {shapes} do not match the {contract.name} contract (one input of width "
+                             f"{contract.obs_dim})")
+        self.input_name = inputs[0].name
+        self.path = str(path)
+        self.contract = contract
+        self.meta = {"source": "TWIST2 (amazon-far/TWIST2 d5c7108, MIT)", "onnx": str(path)}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        squeeze = obs.ndim == 1
+        out = self.session.run(None, {self.input_name: obs[None] if squeeze else obs})[0].astype(np.float64)
+        return out[0] if squeeze else out
+
+
+def is_twist2_name(spec: str | Path) -> bool:
+    return str(spec) in TWIST2_NAMES
+
+
+def load_policy(spec: str | Path, threads: int = 1):
+    """A tracking policy from a path (``.pt``, ``.pt2``, a TWIST2 ``.onnx``) or a built-in name (``twist2``, ``twist2-xml``).
+
+    Raises:
+        FileNotFoundError: no such file (or the TWIST2 ONNX is not under the data root).
+        ValueError: an ONNX file that is no TWIST2 tracker, or an unknown suffix.
+    """
+    from teleopit_envs.tracking import twist2
+
+    name = str(spec)
+    if name in TWIST2_NAMES:
+        from teleopit_envs.paths import require_data
+
+        contract = twist2.contract_g1_mjlab() if TWIST2_NAMES[name] == "g1_mjlab" else twist2.contract_twist2_xml()
+        return OnnxTwist2Policy(require_data(twist2.ONNX_FILE), contract, threads)
+    path = Path(spec)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no such policy file (built-in names: {', '.join(TWIST2_NAMES)})")
+    if path.suffix == ".onnx":
+        import onnxruntime as ort
+
+        inputs = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).get_inputs()
+        if len(inputs) == 1 and inputs[0].shape[-1] == twist2.OBS_DIM:
+            return OnnxTwist2Policy(path, twist2.contract_g1_mjlab(), threads)
+        raise ValueError(f"{path}: an ONNX with inputs {[(i.name, i.shape) for i in inputs]}; only TWIST2 trackers "
+                         f"(one input of width {twist2.OBS_DIM}) run from ONNX here; load our exports as .pt / .pt2")
+    return TrackingPolicy.load(path)

@@ -226,7 +226,7 @@ class G1Indices:
             tracked_body_ids=np.array([bid(n) for n in g1.TRACKED_BODIES]),
             anchor_body_id=bid(g1.ANCHOR_BODY),
             root_body_id=bid(g1.ROOT_BODY),
-            foot_geom_ids=np.array([i for i, n in enumerate(geom_names) if g1.FOOT_GEOM_PATTERN.match(n)]),
+            foot_geom_ids=np.array([i for i, n in enumerate(geom_names) if g1.FOOT_GEOM_PATTERN.match(n)], dtype=int),
             ankle_dof_adr=np.array([model.jnt_dofadr[jid(n)] for n in g1.ANKLE_JOINTS]),
             robot_geom_ids=np.array([i for i, n in enumerate(geom_names) if n.endswith("_collision")]),
             floor_geom_id=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor"),

@@ -94,7 +94,7 @@ class RandomizationCfg:
     push_ang_vel: tuple[float, float, float] = (0.52, 0.52, 0.78)
 
 
-MODELS = ("default", "with-hands")
+MODELS = ("default", "with-hands", "twist2-xml")
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,9 @@ class G1TrackCfg:
     #: The robot model: ``"default"`` (the G1 the policy trains on) or ``"with-hands"`` (the teleop
     #: simulation's G1: two dexterous hands on the wrists and the neck camera mount), for sim-to-sim checks.
     model: str = "default"
+    #: A policy contract's actuation (:class:`teleopit_envs.tracking.contract.Actuation`); ``None``: the paper's
+    #: position actuators. Set by :func:`teleopit_envs.tracking.contract.cfg_from_contract`.
+    actuation: Any = None
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:

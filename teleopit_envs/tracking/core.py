@@ -23,6 +23,7 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_model import G1Indices, SceneConfig
 from teleopit_envs.tracking import observations as obs_terms
 from teleopit_envs.tracking import randomization as dr
+from teleopit_envs.tracking.actuation import pd_torque
 from teleopit_envs.tracking import rewards as rw
 from teleopit_envs.tracking.config import G1TrackCfg
 from teleopit_envs.tracking.motion_library import MotionLibrary
@@ -50,7 +51,7 @@ class TrackingCore:
         self.cfg = cfg
         self.clips = clips
         self.library = MotionLibrary(clips, fps=1.0 / cfg.control_dt)
-        self.model = build_tracking_model(SceneConfig(timestep=cfg.physics_dt), cfg.model)
+        self.model = build_tracking_model(SceneConfig(timestep=cfg.physics_dt), cfg.model, cfg.actuation)
         self.idx = G1Indices.from_model(self.model)
         # persistent: one MjData per simulation, so the stage computed after a step (mjSTAGE_VEL, which makes
         # positions, velocities and sensors current) is reused by the next step instead of recomputed.
@@ -68,15 +69,26 @@ class TrackingCore:
         self._bodies = self.idx.tracked_body_ids
         self._act = self.idx.actuator_ids
         self._qadr, self._dadr = self.idx.qpos_adr, self.idx.dof_adr
-        self.scale = g1.action_scale_array()
-        self.nominal_default_q = g1.default_joint_pos()
+        # A contract's actuation (None: the paper's position actuators); torque_pd recomputes the torques every physics step.
+        self.actuation = cfg.actuation
+        self.torque_pd = self.actuation is not None and self.actuation.kind == "torque_pd"
+        if self.actuation is not None:
+            self.scale = np.asarray(self.actuation.action_scale)
+            self.nominal_default_q = np.asarray(self.actuation.default_joint_pos)
+            self._kp, self._kd = np.asarray(self.actuation.kp), np.asarray(self.actuation.kd)
+            self._torque_limit = np.asarray(self.actuation.torque_limit)
+        else:
+            self.scale = g1.action_scale_array()
+            self.nominal_default_q = g1.default_joint_pos()
+        self.target_q = np.tile(self.nominal_default_q, (self.num_envs, 1))
         self.soft_lower, self.soft_upper = rw.soft_limits(self.idx.joint_range, cfg.rewards.soft_limit_factor)
         # Randomised model fields, per simulation.
         self._friction = b.expand("geom_friction")
         self._ipos = b.expand("body_ipos")
         self._mass = b.expand("body_mass")
         self._inertia = b.expand("body_inertia")
-        self._nominal_friction = float(m.geom_friction[self.idx.foot_geom_ids[0], 0])
+        feet = self.idx.foot_geom_ids  # (TWIST2's model has sphere feet without the G1 scene's names: none)
+        self._nominal_friction = float(m.geom_friction[feet[0], 0]) if len(feet) else float(cfg.randomization.friction[0])
         self._torso = m.body(g1.ANCHOR_BODY).id
         self._pi_bodies = np.array([m.body(n).id for n in cfg.randomization.pseudo_inertia_bodies])
         self._nominal_ipos = m.body_ipos.copy()
@@ -189,7 +201,9 @@ class TrackingCore:
         self._warmstart[i] = 0.0  # solver warm start is state too: clear it so a reset forgets the past
         self._time[i] = 0.0
         self.ctrl[i] = 0.0
-        self.ctrl[i, self._act] = q[self._qadr]
+        if not self.torque_pd:
+            self.ctrl[i, self._act] = q[self._qadr]
+        self.target_q[i] = q[self._qadr]
         self.clip[i], self.frame[i] = c, f
         self.action[i] = 0.0
         self.last_action[i] = 0.0
@@ -199,8 +213,15 @@ class TrackingCore:
         cfg = self.cfg
         action = np.asarray(action, dtype=np.float64).reshape(self.num_envs, g1.NUM_JOINTS)
         self.last_action, self.action = self.action, action.copy()
-        self.ctrl[:, self._act] = g1.action_to_target(action, self.default_q, self.scale, cfg.action_clip)
-        self.batch.step(nstep=cfg.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        self.target_q = g1.action_to_target(action, self.default_q, self.scale, cfg.action_clip)
+        if self.torque_pd:
+            for _ in range(cfg.decimation):
+                self.ctrl[:, self._act] = pd_torque(self.target_q, self.qpos[:, self._qadr], self.qvel[:, self._dadr],
+                                                    self._kp, self._kd, self._torque_limit)
+                self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        else:
+            self.ctrl[:, self._act] = self.target_q
+            self.batch.step(nstep=cfg.decimation, stage=mujoco.mjtStage.mjSTAGE_VEL)
         self.frame += 1
         self.episode_step += 1
         self._cache = None
