@@ -6,9 +6,12 @@ A frame is::
     [TIMESTAMP 8, little-endian int64, ms][END 1 = 0xA5]
 
 ``HEAD`` is ``0x3F`` headset -> host and ``0xCF`` host -> headset. A frame is at least
-15 bytes (empty payload) and the payload at most 4 MiB. The stream decoder never
-raises on bad input: it drops the offending bytes, counts the reason in
-:class:`DecoderStats` and resynchronises on the next plausible head byte.
+15 bytes (empty payload) and the payload at most 4 MiB (the app's ``NetCMD.MAX_PAYLOAD_SIZE``).
+The stream decoder never raises on bad input: it drops the offending bytes, counts the reason
+in :class:`DecoderStats` and resynchronises on the next plausible head byte. Its
+``max_payload`` can be lower than 4 MiB (the bridge server uses :data:`HOST_MAX_PAYLOAD`): a
+length field above it is refused from the 6-byte header, before any payload is read, so a
+header claiming 4 MiB cannot hold up the frames behind it.
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ HEAD_TO_HEADSET = 0xCF
 """Head byte of host -> headset frames."""
 END_BYTE = 0xA5
 MAX_PAYLOAD = 4 * 1024 * 1024
+HOST_MAX_PAYLOAD = 64 * 1024
+"""Payload limit of the host's decoder: a ``Tracking`` message with body and both hands is ~9 KiB,
+a WebRTC offer or answer a few KiB."""
 HEADER_SIZE = 6  # head + cmd + len
 TRAILER_SIZE = 9  # timestamp + end
 MIN_FRAME = HEADER_SIZE + TRAILER_SIZE  # 15
@@ -103,7 +109,7 @@ def pack(head: int, command: Command, payload: bytes | str = b"", timestamp_ms: 
     return pack_frame(Frame(head=head, command=command, payload=data, timestamp_ms=timestamp_ms))
 
 
-def _check_at(buf: bytes | bytearray, start: int, heads: frozenset[int]) -> tuple[str, int]:
+def _check_at(buf: bytes | bytearray, start: int, heads: frozenset[int], max_payload: int = MAX_PAYLOAD) -> tuple[str, int]:
     """Validate a frame beginning at ``start``.
 
     Returns:
@@ -118,7 +124,7 @@ def _check_at(buf: bytes | bytearray, start: int, heads: frozenset[int]) -> tupl
     (length,) = struct.unpack_from("<i", buf, start + 2)
     if length < 0:
         return "bad_length", 0
-    if length > MAX_PAYLOAD:
+    if length > max_payload:
         return "oversize", 0
     total = MIN_FRAME + length
     if avail < total:
@@ -195,8 +201,11 @@ class FrameDecoder:
         'CLIENT_HEARTBEAT'
     """
 
-    def __init__(self, heads: tuple[int, ...] = (HEAD_TO_HOST,)) -> None:
+    def __init__(self, heads: tuple[int, ...] = (HEAD_TO_HOST,), max_payload: int = MAX_PAYLOAD) -> None:
+        if not 0 <= max_payload <= MAX_PAYLOAD:
+            raise ValueError(f"FrameDecoder.max_payload must be in [0, {MAX_PAYLOAD}], got {max_payload}")
         self._heads = frozenset(heads)
+        self._max_payload = max_payload
         self._buf = bytearray()
         self._in_garbage = False
         self.stats = DecoderStats()
@@ -213,7 +222,7 @@ class FrameDecoder:
         pos = 0
         buf = self._buf
         while pos < len(buf):
-            status, total = _check_at(buf, pos, self._heads)
+            status, total = _check_at(buf, pos, self._heads, self._max_payload)
             if status == "need":
                 break
             if status == "ok":

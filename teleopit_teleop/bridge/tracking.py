@@ -13,8 +13,19 @@ The payload of a ``TO_CONTROLLER_FUNCTION`` frame whose ``functionName`` is
                     "right": {...}},
      "timeStampNs": 1732613222842776064}
 
-A section the operator did not enable is absent and parses to ``None``. A section that
-is present but malformed (wrong joint count, bad pose string, NaN) rejects the whole
+This is what the PICO headset app writes (``BotRunner64/pico-bridge``,
+``Assets/Scripts/PicoBridge/Tracking/PicoTrackingCollector.cs``): the value is a raw JSON
+object (a JSON string is accepted too), ``isActive`` is a JSON boolean, a controller without
+an input device carries only its ``pose``, and ``timeStampNs`` is the headset's uptime
+(``Time.realtimeSinceStartupAsDouble * 1e9``), not Unix time (:mod:`.clock` relates it to
+the host's clock).
+
+A section the operator did not enable is absent and parses to ``None``. A section that is
+present but inactive or empty parses to ``None`` too and is named in
+:attr:`UnityTracking.inactive`: an untracked hand (``"isActive": false``, ``"count": 0``,
+``"HandJointLocations": []``) and a body without signal (``"Body": {"joints": [], "len": 0}``).
+The rest of such a message is used. A section that is present, non-empty and malformed
+(wrong joint count, bad pose string, NaN, a number too large for a float) rejects the whole
 message with a :class:`TrackingError` naming the reason; callers drop and count it.
 Values stay in Unity space (X right, Y up, Z back) and Unity order
 (x, y, z, qx, qy, qz, qw); :mod:`teleopit_teleop.frames` converts them.
@@ -32,6 +43,12 @@ import numpy as np
 from teleopit_teleop.skeleton import NUM_BODY_JOINTS, NUM_HAND_JOINTS
 
 POSE7_SIZE = 7
+MAX_ABS_NUMBER = 1e9
+"""Largest magnitude accepted for a number before conversion (poses, axes; not ``timeStampNs``)."""
+MAX_TIMESTAMP_NS = 2**63 - 1
+
+INACTIVE_KINDS = ("left_hand", "right_hand", "body")
+"""Sections that can arrive inactive or empty (counted per kind by the server)."""
 
 
 class TrackingError(ValueError):
@@ -81,13 +98,16 @@ class UnityTracking:
     """One parsed ``Tracking`` message, still in Unity space.
 
     Attributes:
-        timestamp_ns: Headset timestamp ``timeStampNs`` (Unix ns; 0 if absent).
+        timestamp_ns: Headset timestamp ``timeStampNs``: the app's uptime clock in ns, not Unix
+            time (0 if absent).
         head_pose7_u: ``(7,)`` headset pose or ``None``.
         body_pose7_u: ``(24, 7)`` SMPL-order body joint poses or ``None``.
         left_hand: Left hand or ``None``.
         right_hand: Right hand or ``None``.
         left_controller: Left controller or ``None``.
         right_controller: Right controller or ``None``.
+        inactive: Sections that were present but inactive or empty (names from
+            :data:`INACTIVE_KINDS`); they parse to ``None``.
     """
 
     timestamp_ns: int
@@ -97,6 +117,37 @@ class UnityTracking:
     right_hand: UnityHand | None = None
     left_controller: UnityController | None = None
     right_controller: UnityController | None = None
+    inactive: tuple[str, ...] = ()
+
+
+def _finite_float(value: Any, where: str) -> float:
+    """``value`` (a JSON number or numeric text) as a float, checked before conversion.
+
+    Raises:
+        TrackingError: ``bad_field`` (not a number), ``out_of_range`` (an integer or float beyond
+            :data:`MAX_ABS_NUMBER`, e.g. a 400-digit integer), ``non_finite`` (NaN, inf).
+    """
+    if isinstance(value, bool):
+        raise TrackingError("bad_field", f"{where}: expected a number, got {value!r}")
+    if isinstance(value, int):
+        if abs(value) > MAX_ABS_NUMBER:
+            raise TrackingError("out_of_range", f"{where}: integer of {len(str(abs(value)))} digits")
+        return float(value)
+    if isinstance(value, str):
+        text = value.strip()
+        if len(text) > 32:
+            raise TrackingError("out_of_range", f"{where}: number text of {len(text)} characters")
+        try:
+            value = float(text)
+        except ValueError:
+            raise TrackingError("bad_pose", f"{where}: {text!r} is not a number") from None
+    if not isinstance(value, float):
+        raise TrackingError("bad_field", f"{where}: expected a number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        raise TrackingError("non_finite", f"{where}: {value}")
+    if abs(value) > MAX_ABS_NUMBER:
+        raise TrackingError("out_of_range", f"{where}: {value:g}")
+    return value
 
 
 def parse_pose7(text: Any, where: str) -> np.ndarray:
@@ -106,22 +157,16 @@ def parse_pose7(text: Any, where: str) -> np.ndarray:
         TrackingError: ``bad_pose`` for a wrong type or count, ``non_finite`` for NaN/inf.
     """
     if isinstance(text, str):
-        parts = text.split(",")
+        if len(text) > 7 * 33:
+            raise TrackingError("bad_pose", f"{where}: pose text of {len(text)} characters")
+        parts: list[Any] = text.split(",")
         if len(parts) != POSE7_SIZE:
-            raise TrackingError("bad_pose", f"{where}: expected 7 comma-separated values")
-        try:
-            values = [float(p) for p in parts]
-        except ValueError as exc:
-            raise TrackingError("bad_pose", f"{where}: {exc}") from None
+            raise TrackingError("bad_pose", f"{where}: expected 7 comma-separated values, got {len(parts)}")
     elif isinstance(text, list) and len(text) == POSE7_SIZE:
-        try:
-            values = [float(p) for p in text]
-        except (TypeError, ValueError) as exc:
-            raise TrackingError("bad_pose", f"{where}: {exc}") from None
+        parts = text
     else:
         raise TrackingError("bad_pose", f"{where}: expected a pose string, got {type(text).__name__}")
-    if not all(math.isfinite(v) for v in values):
-        raise TrackingError("non_finite", f"{where}: non-finite value in pose")
+    values = [_finite_float(p, where) for p in parts]
     return np.asarray(values, dtype=np.float64)
 
 
@@ -134,10 +179,8 @@ def _obj(data: Any, where: str) -> dict[str, Any]:
 def _number(data: dict[str, Any], key: str, where: str) -> float:
     value = data.get(key, 0.0)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise TrackingError("bad_field", f"{where}.{key}: expected a number")
-    if not math.isfinite(value):
-        raise TrackingError("non_finite", f"{where}.{key}: non-finite")
-    return float(value)
+        raise TrackingError("bad_field", f"{where}.{key}: expected a number, got {type(value).__name__}")
+    return _finite_float(value, f"{where}.{key}")
 
 
 def _flag(data: dict[str, Any], key: str) -> bool:
@@ -146,20 +189,27 @@ def _flag(data: dict[str, Any], key: str) -> bool:
 
 
 def _timestamp(data: dict[str, Any]) -> int:
+    """``timeStampNs`` as an int; 0 when absent; out of ``[0, 2**63)`` or not a number is refused.
+
+    Raises:
+        TrackingError: ``bad_timestamp``.
+    """
     value = data.get("timeStampNs")
-    if isinstance(value, str):
-        try:
-            return int(value)
-        except ValueError:
-            return 0
-    if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
-        return int(value)
-    return 0
+    if value is None:
+        return 0
+    if isinstance(value, str) and len(value) <= 20 and value.strip().isdigit():
+        value = int(value)
+    elif isinstance(value, float) and math.isfinite(value) and 0 <= value < MAX_TIMESTAMP_NS:
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_TIMESTAMP_NS:
+        shown = f"{len(str(value))}-digit integer" if isinstance(value, int) else repr(value)[:40]
+        raise TrackingError("bad_timestamp", f"timeStampNs: {shown}")
+    return value
 
 
 def _joint_list(entries: Any, key: str, count: int, where: str) -> np.ndarray:
     if not isinstance(entries, list):
-        raise TrackingError("missing_joints", f"{where}: joint list absent")
+        raise TrackingError("missing_joints", f"{where}: expected a joint list, got {type(entries).__name__}")
     if len(entries) != count:
         raise TrackingError("missing_joints", f"{where}: expected {count} joints, got {len(entries)}")
     out = np.empty((count, POSE7_SIZE))
@@ -171,11 +221,24 @@ def _joint_list(entries: Any, key: str, count: int, where: str) -> np.ndarray:
     return out
 
 
-def _parse_hand(data: Any, where: str) -> UnityHand:
+def _parse_hand(data: Any, where: str) -> UnityHand | None:
+    """A hand, or ``None`` when it is inactive or has no joints (the app's untracked hand)."""
     hand = _obj(data, where)
-    joints = _joint_list(hand.get("HandJointLocations"), "p", NUM_HAND_JOINTS, f"{where}.HandJointLocations")
+    entries = hand.get("HandJointLocations")
+    if not _flag(hand, "isActive") or entries is None or entries == []:
+        return None
+    joints = _joint_list(entries, "p", NUM_HAND_JOINTS, f"{where}.HandJointLocations")
     scale = _number(hand, "scale", where) if "scale" in hand else 1.0
-    return UnityHand(is_active=_flag(hand, "isActive"), joints_pose7_u=joints, scale=scale)
+    return UnityHand(is_active=True, joints_pose7_u=joints, scale=scale)
+
+
+def _parse_body(data: Any) -> np.ndarray | None:
+    """The 24 body joints, or ``None`` for a body without signal (``joints: []``, ``len: 0``)."""
+    body = _obj(data, "Body")
+    entries = body.get("joints")
+    if entries is None or entries == []:
+        return None
+    return _joint_list(entries, "p", NUM_BODY_JOINTS, "Body.joints")
 
 
 def _parse_controller(data: Any, where: str) -> UnityController:
@@ -211,19 +274,26 @@ def parse_tracking(value: str | bytes | dict[str, Any]) -> UnityTracking:
         except (ValueError, UnicodeDecodeError) as exc:
             raise TrackingError("not_json", str(exc)) from None
     data = _obj(value, "Tracking")
+    inactive: list[str] = []
     head = None
     if "Head" in data:
         head = parse_pose7(_obj(data["Head"], "Head").get("pose"), "Head.pose")
     body = None
     if "Body" in data:
-        body = _joint_list(_obj(data["Body"], "Body").get("joints"), "p", NUM_BODY_JOINTS, "Body.joints")
+        body = _parse_body(data["Body"])
+        if body is None:
+            inactive.append("body")
     left_hand = right_hand = None
     if "Hand" in data:
         hands = _obj(data["Hand"], "Hand")
         if "leftHand" in hands:
             left_hand = _parse_hand(hands["leftHand"], "Hand.leftHand")
+            if left_hand is None:
+                inactive.append("left_hand")
         if "rightHand" in hands:
             right_hand = _parse_hand(hands["rightHand"], "Hand.rightHand")
+            if right_hand is None:
+                inactive.append("right_hand")
     left_ctrl = right_ctrl = None
     if "Controller" in data:
         ctrls = _obj(data["Controller"], "Controller")
@@ -242,6 +312,7 @@ def parse_tracking(value: str | bytes | dict[str, Any]) -> UnityTracking:
         right_hand=right_hand,
         left_controller=left_ctrl,
         right_controller=right_ctrl,
+        inactive=tuple(inactive),
     )
 
 
@@ -250,13 +321,14 @@ def format_pose7(pose7: np.ndarray) -> str:
     return ",".join(f"{float(v):.6f}" for v in pose7)
 
 
-def _encode_hand(hand: UnityHand, stamp: int) -> dict[str, Any]:
+def _encode_hand(hand: UnityHand) -> dict[str, Any]:
+    if not hand.is_active:  # what the app writes for an untracked hand
+        return {"isActive": False, "count": 0, "scale": 1.0, "HandJointLocations": []}
     return {
-        "isActive": int(hand.is_active),
+        "isActive": True,
         "count": NUM_HAND_JOINTS,
         "scale": hand.scale,
-        "timeStampNs": stamp,
-        "HandJointLocations": [{"p": format_pose7(p), "s": 15 if hand.is_active else 0, "r": 0.01} for p in hand.joints_pose7_u],
+        "HandJointLocations": [{"p": format_pose7(p), "s": 15, "r": 0.01} for p in hand.joints_pose7_u],
     }
 
 
@@ -290,9 +362,9 @@ def encode_tracking(tracking: UnityTracking) -> dict[str, Any]:
     if tracking.left_hand is not None or tracking.right_hand is not None:
         hand: dict[str, Any] = {}
         if tracking.left_hand is not None:
-            hand["leftHand"] = _encode_hand(tracking.left_hand, stamp)
+            hand["leftHand"] = _encode_hand(tracking.left_hand)
         if tracking.right_hand is not None:
-            hand["rightHand"] = _encode_hand(tracking.right_hand, stamp)
+            hand["rightHand"] = _encode_hand(tracking.right_hand)
         out["Hand"] = hand
     if tracking.left_controller is not None or tracking.right_controller is not None:
         ctrl: dict[str, Any] = {"timeStampNs": stamp}

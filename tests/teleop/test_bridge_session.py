@@ -133,7 +133,11 @@ def test_malformed_input_is_dropped_and_counted(server):
                 Command.TO_CONTROLLER_FUNCTION,
                 fn.encode_function(fn.TRACKING, {"Head": {"pose": "NaN,0,0,0,0,0,1"}}),
             ),
-            pack(HEAD_TO_HOST, Command.TO_CONTROLLER_FUNCTION, fn.encode_function(fn.TRACKING, {"Body": {"joints": []}})),
+            pack(
+                HEAD_TO_HOST,
+                Command.TO_CONTROLLER_FUNCTION,
+                fn.encode_function(fn.TRACKING, {"Body": {"joints": [{"p": "0,1,0,0,0,0,1"}] * 23, "len": 23}}),
+            ),
             pack(HEAD_TO_HOST, Command.TO_CONTROLLER_FUNCTION, b"\xff\xfe"),
             pack(HEAD_TO_HOST, Command.CLIENT_HEARTBEAT)[:-1] + b"\x00",  # bad end byte
             b"\x3f\x23" + (5 * 1024 * 1024).to_bytes(4, "little"),  # length over 4 MiB
@@ -168,25 +172,25 @@ def test_fuzz_garbage_over_tcp_never_stops_the_server(server):
     assert server.stats().dropped
 
 
-def test_new_client_replaces_stale_one_and_reconnect_works(server):
+def test_second_client_is_refused_and_reconnect_works(server):
     first = client_for(server, "FIRST")
     assert wait_for(lambda: server.client_serial == "FIRST")
     second = client_for(server, "SECOND")
     try:
-        assert wait_for(lambda: server.client_serial == "SECOND")
-        assert server.stats().clients_replaced == 1
-        assert "replaced" in server.rec.kinds()
-        second.send_heartbeat()
-        assert wait_for(lambda: second.stats.received.get("CLIENT_HEARTBEAT", 0) >= 1)
-        with pytest.raises(OSError):  # the replaced client's link is closed
+        assert wait_for(lambda: "refused" in server.rec.kinds())
+        assert server.client_serial == "FIRST" and server.stats().refused == 1
+        assert server.stats().clients_replaced == 0
+        with pytest.raises(OSError):  # the refused client's link is closed
             for _ in range(50):
-                first.send_heartbeat()
+                second.send_heartbeat()
                 time.sleep(0.01)
+        first.send_heartbeat()
+        assert wait_for(lambda: first.stats.received.get("CLIENT_HEARTBEAT", 0) >= 1)
     finally:
         first.close()
         second.close()
     assert wait_for(lambda: not server.connected)
-    third = client_for(server, "THIRD")  # reconnect after a disconnect
+    third = client_for(server, "THIRD")  # the bridge is free again after a disconnect
     try:
         assert wait_for(lambda: server.client_serial == "THIRD")
     finally:

@@ -81,7 +81,7 @@ def test_constructed_frame_converts():
     np.testing.assert_allclose(fwd, [-math.sqrt(0.5), math.sqrt(0.5), 0.0], atol=1e-12)
     assert frame.body_pos_w.shape == (24, 3) and frame.body_quat_w.shape == (24, 4)
     np.testing.assert_allclose(frame.body_pos_w[4], [0.0, 0.1, 0.94])
-    assert frame.left_hand.is_active and not frame.right_hand.is_active
+    assert frame.left_hand.is_active and frame.right_hand is None  # isActive 0: an absent hand
     assert frame.left_hand.joint_pos_w.shape == (26, 3)
     np.testing.assert_allclose(frame.left_hand.joint_pos_w[3], [0.2, -0.03, 1.0])
     lc = frame.left_controller
@@ -145,7 +145,12 @@ _DELETE = object()
         ("{not json", "not_json"),
         ("[1, 2]", "bad_field"),
         (_mutated(("Body", "joints"), [{"p": _pose((0, 0, 0))}] * 23), "missing_joints"),
-        (_mutated(("Body", "joints"), _DELETE), "missing_joints"),
+        (_mutated(("Body", "joints"), {"0": _pose((0, 0, 0))}), "missing_joints"),
+        (_mutated(("Controller", "left", "grip"), 10**400), "out_of_range"),
+        (_mutated(("Head", "pose"), [10**400, 0, 0, 0, 0, 0, 1]), "out_of_range"),
+        (_mutated(("Head", "pose"), "1" * 400 + ",0,0,0,0,0,1"), "bad_pose"),
+        (_mutated(("timeStampNs",), 10**400), "bad_timestamp"),
+        (_mutated(("timeStampNs",), -1), "bad_timestamp"),
         (_mutated(("Hand", "leftHand", "HandJointLocations"), [{"p": _pose((0, 0, 0))}] * 25), "missing_joints"),
         (_mutated(("Head", "pose"), "1,2,3"), "bad_pose"),
         (_mutated(("Head", "pose"), "a,b,c,d,e,f,g"), "bad_pose"),
