@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import os
 import sys
 import threading
 
@@ -28,6 +29,8 @@ def _xr_send_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop", action="store_true", help="repeat the recording")
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds of playback")
     p.add_argument("--serial", default="TELEOPIT-XR-SEND", help="serial number sent in CONNECT")
+    p.add_argument("--token", default=os.environ.get("TELEOPIT_BRIDGE_TOKEN"), help="shared token for a bridge started "
+                   "with --bridge-token (default $TELEOPIT_BRIDGE_TOKEN)")  # fmt: skip
     return p
 
 
@@ -45,7 +48,7 @@ def xr_send_main(argv: list[str] | None = None) -> int:
     if args.duration is not None:
         frames = itertools.takewhile(lambda item: item[0] <= args.duration, frames)
     try:
-        client = HeadsetClient(ClientConfig(host=args.host, port=args.port, serial=args.serial))
+        client = HeadsetClient(ClientConfig(host=args.host, port=args.port, serial=args.serial, token=args.token or None))
         client.connect()
     except (OSError, ValueError) as exc:
         print(f"xr-send: cannot connect to {args.host}:{args.port}: {exc}", file=sys.stderr)
@@ -116,6 +119,11 @@ def _teleop_parser() -> argparse.ArgumentParser:
     p.add_argument("--listen", default="127.0.0.1", help="bridge listen address for --input pico")
     p.add_argument("--port", type=int, default=DATA_PORT, help="bridge TCP port for --input pico")
     p.add_argument("--discovery", action="store_true", help="broadcast discovery (pico on a LAN address only)")
+    p.add_argument("--takeover", action="store_true", help="pico: a second headset replaces the operator (default: refused "
+                   "until the operator disconnects or is silent 15 s)")  # fmt: skip
+    p.add_argument("--bridge-token", default=os.environ.get("TELEOPIT_BRIDGE_TOKEN"), help="pico: shared token the "
+                   "headset's CONNECT must carry as 'SN|...|token=TOKEN' (default $TELEOPIT_BRIDGE_TOKEN or off; the PICO "
+                   "app cannot send one)")  # fmt: skip
     p.add_argument("--transport", default="tcp", choices=("tcp", "inproc"), help="replay transport (default tcp loopback)")
     p.add_argument("--camera", default="on", choices=("on", "off"), help="neck camera render process (sim; default on)")
     p.add_argument("--video", default="none", choices=("none", "webrtc"), help="neck camera to the headset over WebRTC (needs "
@@ -146,6 +154,7 @@ def teleop_main(argv: list[str] | None = None) -> int:
         config = TeleopConfig(
             input=args.input, robot=args.robot, policy=args.policy, hand=args.hand, record=args.record,
             duration_s=args.duration, auto_mocap_s=auto, listen=args.listen, port=args.port, discovery=args.discovery,
+            takeover=args.takeover, bridge_token=args.bridge_token or None,
             transport=args.transport, keyboard=not args.no_keyboard, camera=args.camera == "on", video=args.video, video_port=args.video_port, safety=SafetyConfig(kp_ramp_s=args.kp_ramp),
             viewer=args.viewer, net_iface=args.net_iface, dds_domain=args.dds_domain,
         )  # fmt: skip

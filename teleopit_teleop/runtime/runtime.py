@@ -64,6 +64,8 @@ class TeleopConfig:
         auto_mocap_s: Enter MOCAP this long after the Kp ramp when the reference is fresh (``None``: by button/key).
         control_hz, robot_hz, hands_hz, view_hz, record_hz: Loop rates.
         listen, port, discovery: Bridge settings for ``pico``.
+        takeover, bridge_token: ``pico``: a second headset replaces the operator (else refused); shared
+            token the headset's ``CONNECT`` must carry (``None``: off; :mod:`teleopit_teleop.bridge.server`).
         transport: Replay transport (``tcp``: over the real protocol on loopback; ``inproc``).
         keyboard: Read mode keys from stdin (when it is a terminal).
         camera: Render the neck camera in its own process (sim only; 320 x 240, 10 Hz).
@@ -91,6 +93,8 @@ class TeleopConfig:
     listen: str = "127.0.0.1"
     port: int = 63901
     discovery: bool = False
+    takeover: bool = False
+    bridge_token: str | None = None
     transport: str = "tcp"
     keyboard: bool = False
     human_height: float | None = None  # None: the source's (a BVH rest pose), else 1.70 m
@@ -159,6 +163,8 @@ class TeleopRuntime:
         self.robot = robot if robot is not None else self._make_robot()
         self.hand_driver = hand_driver if hand_driver is not None else self._make_hand_driver()
         self.source = source if source is not None else self._make_source()
+        if hasattr(self.source, "add_event_listener"):  # bridge events (connected, refused, dropped...) -> /events
+            self.source.add_event_listener(lambda ev: self.events.emit(f"bridge_{ev.kind}", ev.detail))
         self._raw: Stamped[dict] | None = None
         self._tap_raw()
         self.xr: LatestChannel = LatestChannel("xr/control")
@@ -197,7 +203,8 @@ class TeleopRuntime:
         from teleopit_teleop.sources import SourceOptions, make_source
 
         c = self.config
-        opts = SourceOptions(listen=c.listen, port=c.port, discovery=c.discovery, loop=True, transport=c.transport)
+        opts = SourceOptions(listen=c.listen, port=c.port, discovery=c.discovery, loop=True, transport=c.transport,
+                             takeover=c.takeover, token=c.bridge_token)  # fmt: skip
         return make_source(c.input, opts)
 
     def _tap_raw(self) -> None:
