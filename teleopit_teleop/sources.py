@@ -5,7 +5,8 @@ into a :class:`~teleopit_teleop.channels.LatestChannel`, stamped with the host
 monotonic time of arrival. Specs understood by :func:`make_source`:
 
 * ``pico`` - the bridge server for the PICO headset app (binds 127.0.0.1 unless
-  ``listen`` says otherwise; discovery only with ``discovery=True``).
+  ``listen`` says otherwise; discovery only with ``discovery=True``; one operator at a time, a
+  second headset refused unless ``takeover``; an optional shared ``token`` in ``CONNECT``).
 * ``replay:builtin`` - the synthetic operator of :mod:`teleopit_teleop.synthetic`.
 * ``replay:FILE`` - a recorded session (``.jsonl[.gz]`` or a ``--record`` ``.mcap``).
 * ``replay:FILE.bvh[?mapping=NAME]`` - a BVH take at its real frame rate
@@ -31,6 +32,7 @@ from __future__ import annotations
 import threading
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Self
 
@@ -57,6 +59,19 @@ class XRSource(ABC):
         self.name = name
         self.channel: LatestChannel[XRFrame] = LatestChannel(f"xr/{name}")
         self.events: LatestChannel[BridgeEvent] = LatestChannel(f"xr/{name}/events")
+        self._event_listeners: list[Callable[[BridgeEvent], None]] = []
+
+    def add_event_listener(self, listener: Callable[[BridgeEvent], None]) -> None:
+        """Also call ``listener`` with every event of this source (the runtime records them in ``/events``).
+
+        Events also go to ``self.events`` (latest only); a listener sees each one.
+        """
+        self._event_listeners.append(listener)
+
+    def _emit_event(self, event: BridgeEvent) -> None:
+        self.events.publish(event)
+        for listener in list(self._event_listeners):
+            listener(event)
 
     @abstractmethod
     def start(self) -> None:
@@ -84,7 +99,7 @@ class XRSource(ABC):
         """The newest frame, or ``None`` before the first."""
         return self.channel.latest()
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> dict[str, float]:
         """Counters for reports (published, overwritten, dropped...)."""
         return {"published": self.channel.published, "overwritten": self.channel.overwritten}
 
@@ -108,7 +123,7 @@ class BridgeSource(XRSource):
 
     def __init__(self, config: BridgeConfig | None = None) -> None:
         super().__init__("pico")
-        self.server = BridgeServer(config, on_tracking=self._publish_unity, on_event=self.events.publish)
+        self.server = BridgeServer(config, on_tracking=self._publish_unity, on_event=self._emit_event)
 
     def start(self) -> None:
         self.server.start()
@@ -116,12 +131,22 @@ class BridgeSource(XRSource):
     def stop(self) -> None:
         self.server.stop()
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> dict[str, float]:
         out = super().stats()
-        st = self.server.stats()
-        out.update(connections=st.connections, clients_replaced=st.clients_replaced, tracking_ok=st.tracking_ok)
-        out.update({f"dropped_{k}": v for k, v in st.dropped.items()})
+        out.update(bridge_stats(self.server))
         return out
+
+
+def bridge_stats(server: BridgeServer) -> dict[str, float]:
+    """A bridge server's counters, flattened for reports: connections, refusals, tracking, absent
+    sections and drops per kind, latency above the fastest message (:mod:`.bridge.clock`)."""
+    st = server.stats()
+    out: dict[str, float] = dict(connections=st.connections, clients_replaced=st.clients_replaced, refused=st.refused,
+                                 auth_failed=st.auth_failed, timeouts=st.timeouts, tracking_ok=st.tracking_ok)  # fmt: skip
+    out.update({f"absent_{k}": v for k, v in st.absent.items()})
+    out.update({f"dropped_{k}": v for k, v in st.dropped.items()})
+    out.update(st.latency_ms)
+    return out
 
 
 class ReplaySource(XRSource):
@@ -153,7 +178,7 @@ class ReplaySource(XRSource):
             self.server = BridgeServer(
                 BridgeConfig(host="127.0.0.1", port=0, discovery=False),
                 on_tracking=self._publish_unity,
-                on_event=self.events.publish,
+                on_event=self._emit_event,
             )
             host, port = self.server.start()
             self.client = HeadsetClient(ClientConfig(host=host, port=port, serial="TELEOPIT-REPLAY"))
@@ -187,12 +212,10 @@ class ReplaySource(XRSource):
         if self.server is not None:
             self.server.stop()
 
-    def stats(self) -> dict[str, int]:
+    def stats(self) -> dict[str, float]:
         out = super().stats()
         if self.server is not None:
-            st = self.server.stats()
-            out.update(tracking_ok=st.tracking_ok)
-            out.update({f"dropped_{k}": v for k, v in st.dropped.items()})
+            out.update(bridge_stats(self.server))
         return out
 
 
@@ -207,6 +230,8 @@ class SourceOptions:
         loop: Loop replays.
         transport: Replay transport, ``"tcp"`` or ``"inproc"`` (session replays).
         body_mapping: Body mapping for BVH inputs (overrides detection; the spec's ``?mapping=`` wins).
+        takeover: ``pico``: a second headset replaces the operator (else it is refused).
+        token: ``pico``: shared token the headset's ``CONNECT`` must carry (``token=<TOKEN>``).
 
     ``listen`` is also the ``bvh-udp`` listen address.
     """
@@ -217,6 +242,8 @@ class SourceOptions:
     loop: bool = True
     transport: str = "tcp"
     body_mapping: str | None = None
+    takeover: bool = False
+    token: str | None = None
 
 
 def load_replay(target: str) -> Session:
@@ -273,7 +300,8 @@ def make_source(spec: str, options: SourceOptions | None = None) -> XRSource:
             raise ValueError(f"input {spec!r}: '?mapping=' applies to .bvh replays only")
         return ReplaySource(load_replay(target), loop=opts.loop, transport=opts.transport)
     if spec == "pico":
-        return BridgeSource(BridgeConfig(host=opts.listen, port=opts.port, discovery=opts.discovery))
+        return BridgeSource(BridgeConfig(host=opts.listen, port=opts.port, discovery=opts.discovery,
+                                         takeover=opts.takeover, token=opts.token))  # fmt: skip
     if spec == "bvh-udp" or spec.startswith(("bvh-udp:", "bvh-udp?")):
         from teleopit_teleop.inputs.bvh import DEFAULT_UDP_PORT, BvhUdpSource
 

@@ -49,7 +49,8 @@ class XRFrame:
     """One operator sample.
 
     Attributes:
-        timestamp_ns: Device timestamp (headset Unix ns, or the replay's clock).
+        timestamp_ns: Device timestamp: the PICO app's uptime clock in ns (not Unix time;
+            :mod:`teleopit_teleop.bridge.clock` relates it to the host), or the replay's clock.
         head_pos_w: ``(3,)`` headset position, or ``None`` when not tracked.
         head_quat_w: ``(4,)`` headset orientation, or ``None``.
         body_pos_w: ``(J, 3)`` joint positions, or ``None``: the 24 SMPL-order joints of the PICO

@@ -1,7 +1,8 @@
 """A headset stand-in: plays tracking messages to a bridge server over TCP.
 
 It behaves as the headset app does: ``CONNECT`` (``"SN|..."``), ``SEND_VERSION``,
-``Tracking`` functions at the recording's rate (72 Hz for the builtin session) and a
+``Tracking`` functions at the recording's rate (72 Hz for the builtin session) stamped, like the
+app, with its own uptime clock (ns since the client was made, not Unix time), and a
 ``CLIENT_HEARTBEAT`` every second, while counting what the host sends back.
 Used by ``teleopit xr-send``, the ``replay:*`` sources and the tests.
 """
@@ -31,6 +32,7 @@ class ClientConfig:
         version: Version string sent in ``SEND_VERSION``.
         heartbeat_period_s: Seconds between heartbeats.
         connect_timeout_s: TCP connect timeout.
+        token: Shared token appended to ``CONNECT`` as ``token=<TOKEN>`` (a bridge with a token needs it).
     """
 
     host: str = "127.0.0.1"
@@ -39,12 +41,15 @@ class ClientConfig:
     version: str = "teleopit-xr-send/1"
     heartbeat_period_s: float = 1.0
     connect_timeout_s: float = 5.0
+    token: str | None = None
 
     def __post_init__(self) -> None:
         if self.heartbeat_period_s <= 0:
             raise ValueError("ClientConfig.heartbeat_period_s must be > 0")
         if "|" in self.serial:
             raise ValueError("ClientConfig.serial must not contain '|'")
+        if self.token is not None and (not self.token or "|" in self.token):
+            raise ValueError("ClientConfig.token must be non-empty and must not contain '|'")
 
 
 @dataclass
@@ -72,6 +77,11 @@ class HeadsetClient:
         self._send_lock = threading.Lock()
         self._closed = threading.Event()
         self.last_heartbeat_echo_ns: int | None = None
+        self._epoch_ns = time.monotonic_ns()
+
+    def uptime_ns(self) -> int:
+        """This stand-in's ``timeStampNs`` clock: ns since it was made (the app: its ``realtimeSinceStartup``)."""
+        return time.monotonic_ns() - self._epoch_ns + 1
 
     def connect(self) -> None:
         """Open the connection and send ``CONNECT`` and ``SEND_VERSION``."""
@@ -82,7 +92,8 @@ class HeadsetClient:
         self._sock = sock
         self._reader = threading.Thread(target=self._read_loop, name="xr-send-reader", daemon=True)
         self._reader.start()
-        self.send(Command.CONNECT, fn.encode_connect(cfg.serial, "teleopit"))
+        fields = ("-1",) if cfg.token is None else ("-1", f"token={cfg.token}")
+        self.send(Command.CONNECT, fn.encode_connect(cfg.serial, *fields))
         self.send(Command.SEND_VERSION, cfg.version)
 
     def close(self) -> None:
@@ -147,7 +158,7 @@ class HeadsetClient:
         Args:
             frames: Messages with their time in seconds from the start of the recording.
             stop: Set to stop early.
-            restamp: Replace ``timestamp_ns`` with this host's ``time.time_ns()``.
+            restamp: Replace ``timestamp_ns`` with :meth:`uptime_ns` (as the app stamps its messages).
 
         Returns:
             Number of tracking messages sent.
@@ -172,7 +183,7 @@ class HeadsetClient:
             if stop.is_set() or self._closed.is_set():
                 break
             if restamp:
-                tracking = _restamp(tracking, time.time_ns())
+                tracking = _restamp(tracking, self.uptime_ns())
             self.send_tracking(tracking)
             sent += 1
         return sent
