@@ -11,7 +11,7 @@ export TELEOPIT_DATA ?= $(if $(wildcard $(DATA)),$(DATA),)
 export MENAGERIE_ROOT ?= $(if $(wildcard $(DATA)/menagerie),$(DATA)/menagerie,)
 export MUJOCO_GL ?= egl
 
-.PHONY: venv browser demo test clean
+.PHONY: venv browser demo test lerobot-venv clean
 
 # [video] (MediaPipe, for `teleopit hands from-video`) pins protobuf<5, which would downgrade onnx and
 # tensorboard: it is installed without its pins, plus what it imports (docs/hands_dex_video.md).
@@ -46,5 +46,19 @@ browser:
 test: venv browser
 	$(PY) -m pytest -q tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
+# The real `lerobot` (0.6.1, Python >= 3.12) in its own venv, for tests/teleop/test_lerobot_roundtrip.py, which
+# skips with the reason where it is missing. Not part of `make test`: PyPI's Linux torch pulls the CUDA
+# libraries (several GB, minutes to download); lerobot is never one of the project's own extras.
+LEROBOT_PYTHON ?= $(or $(shell for p in python3.12 python3.13 $(HOME)/.pyenv/versions/3.1[2-9]*/bin/python3; do \
+	$$p -c 'import sys; assert sys.version_info >= (3, 12)' 2>/dev/null && echo $$p && break; done),python3.12)
+LEROBOT_VENV := .venv-lerobot
+$(LEROBOT_VENV)/.installed:
+	$(LEROBOT_PYTHON) -m venv $(LEROBOT_VENV)
+	$(LEROBOT_VENV)/bin/python -m pip install --upgrade pip
+	$(LEROBOT_VENV)/bin/python -m pip install "lerobot[dataset]==0.6.1"
+	touch $@
+
+lerobot-venv: $(LEROBOT_VENV)/.installed
+
 clean:
-	rm -rf $(VENV) out runs
+	rm -rf $(VENV) $(LEROBOT_VENV) out runs
