@@ -23,6 +23,7 @@ from torchrl.objectives.value import GAE
 
 from teleopit_agents.config import TrainCfg
 from teleopit_agents.models import Critic, GaussianActor
+from teleopit_agents.resume import check_resume, log_changes, observation_layout
 from teleopit_agents.torchrl_env import BatchedTrackingEnv
 from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
 
@@ -158,10 +159,10 @@ class EpisodeStats:
         self.finished: list[tuple[float, int, bool]] = []
 
     def add(self, batch) -> None:
-        rew = batch.get(("next", "reward")).squeeze(-1).numpy()  # (N, T)
-        done = batch.get(("next", "done")).squeeze(-1).numpy()
-        trunc = batch.get(("next", "truncated")).squeeze(-1).numpy()
-        steps = batch.get(("next", "episode_step")).squeeze(-1).numpy()
+        rew = batch.get(("next", "reward")).squeeze(-1).cpu().numpy()  # (N, T)
+        done = batch.get(("next", "done")).squeeze(-1).cpu().numpy()
+        trunc = batch.get(("next", "truncated")).squeeze(-1).cpu().numpy()
+        steps = batch.get(("next", "episode_step")).squeeze(-1).cpu().numpy()
         for t in range(rew.shape[1]):
             self.ret += rew[:, t]
             for i in np.nonzero(done[:, t])[0]:
@@ -185,7 +186,7 @@ def save_checkpoint(path: Path, cfg: TrainCfg, actor, critic, optim, step: int, 
         "cfg": dataclasses.asdict(cfg), "actor": actor.state_dict(), "critic": critic.state_dict(),
         "optim": optim.state_dict(), "env_steps": step, "iteration": iteration, "lr": lr, "wall_s": wall_s,
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state()},
-        "g1_xml_sha256": _xml_sha256(),
+        "g1_xml_sha256": _xml_sha256(), "obs_layout": observation_layout(cfg.env_id),
     }
     core = getattr(env.vec.unwrapped, "core", None) if env is not None else None
     if core is not None:
@@ -219,8 +220,18 @@ def cfg_from_dict(d: dict) -> TrainCfg:
 
 
 # ----------------------------------------------------------------------------- the loop
-def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None = None, progress: bool = True) -> dict:
-    """Train; returns the last iteration's log row. Checkpoints go to ``cfg.log_dir/checkpoint.pt``."""
+def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None = None, progress: bool = True,
+          max_wall_s: float | None = None) -> dict:
+    """Train; returns the last iteration's log row. Checkpoints go to ``cfg.log_dir/checkpoint.pt``.
+
+    ``max_wall_s``: stop at the last iteration boundary that the mean iteration time so far says ends before
+    this many seconds of this call (a GPU burst on a lent machine must end with its checkpoint in hand).
+    A resume refuses a change of network, observation layout or robot model (:mod:`teleopit_agents.resume`)
+    and logs every other change to ``resume_log.csv``.
+    """
+    t_call = time.perf_counter()
+    ck = load_checkpoint(Path(resume)) if resume is not None and Path(resume).exists() else None
+    changes = check_resume(ck, cfg, _xml_sha256(), str(resume)) if ck is not None else []
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
@@ -229,6 +240,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     env = make_env(cfg)
     env.set_seed(cfg.seed)
     actor, critic = make_models(cfg)
+    actor, critic = actor.to(cfg.device), critic.to(cfg.device)
     policy, value = wrap_models(cfg, actor, critic)
     loss_module = make_loss(cfg, policy, value)
     # Values are computed by ``compute_values`` (one batched pass); GAE then only does the recursion.
@@ -236,8 +248,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     params = list(actor.parameters()) + list(critic.parameters())
     optim = torch.optim.Adam(params, lr=cfg.ppo.lr)
     lr, step, iteration, wall0 = cfg.ppo.lr, 0, 0, 0.0
-    if resume is not None and Path(resume).exists():
-        ck = load_checkpoint(Path(resume))
+    if ck is not None:
         actor.load_state_dict(ck["actor"])
         critic.load_state_dict(ck["critic"])
         if ck.get("optim") is not None:  # a slim checkpoint (shipped in assets/) has no optimiser state
@@ -248,6 +259,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
         core = getattr(env.vec.unwrapped, "core", None)
         for r, s in zip(core.rngs if core is not None else [], ck["rng"].get("env", [])):
             r.bit_generator.state = s
+        log_changes(log_dir, changes, step, iteration, str(resume))
     else:
         warm_up_normalizers(cfg, env, actor, critic)
     (log_dir / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2, default=str))
@@ -275,6 +287,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     ckpt = log_dir / "checkpoint.pt"
     stop = StopRequest().install()
     t_start = time.perf_counter()
+    it0 = iteration
     wall = lambda: wall0 + time.perf_counter() - t_start
     t_collect0 = time.perf_counter()
     try:
@@ -291,7 +304,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
             mb_size = flat.shape[0] // cfg.ppo.minibatches
             kls, losses = [], []
             for _ in range(cfg.ppo.epochs):
-                perm = torch.randperm(flat.shape[0])
+                perm = torch.randperm(flat.shape[0], device=flat.device)
                 for k in range(cfg.ppo.minibatches):
                     mb = flat[perm[k * mb_size:(k + 1) * mb_size]]
                     out = loss_module(mb)
@@ -342,7 +355,10 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
                                  "len": f"{row.get('episode_length', math.nan):.0f}", "timeout": f"{row.get('timeout_share', math.nan):.2f}"})
             if iteration % cfg.checkpoint_every == 0:
                 save_checkpoint(ckpt, cfg, actor, critic, optim, step, iteration, lr, env, wall())
-            if (max_iterations is not None and iteration >= max_iterations) or step >= cfg.total_env_steps or stop.requested:
+            elapsed = time.perf_counter() - t_call
+            out_of_time = max_wall_s is not None and elapsed + (time.perf_counter() - t_start) / max(iteration - it0, 1) > max_wall_s
+            if (max_iterations is not None and iteration >= max_iterations) or step >= cfg.total_env_steps or stop.requested \
+                    or out_of_time:
                 break
             t_collect0 = time.perf_counter()
     except KeyboardInterrupt:

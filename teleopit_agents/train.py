@@ -3,12 +3,14 @@
 Examples:
     teleopit train --config cpu total_env_steps=5e6 num_envs=256
     teleopit train --config cpu --resume runs/g1track/checkpoint.pt
+    teleopit train --resume runs/g1track/checkpoint.pt ppo.desired_kl=0.02 --max-minutes 60
     teleopit train --algo sb3-ppo --config cpu
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -23,6 +25,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-workers", type=int, default=None)
     parser.add_argument("--device", default=None, help="cpu or cuda (the learner)")
     parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--max-minutes", type=float, default=None,
+                        help="stop with a checkpoint at the last iteration that ends before this wall time")
     parser.add_argument("overrides", nargs="*", help="field=value, e.g. total_env_steps=2e6 ppo.lr=3e-4")
     args = parser.parse_args(argv)
     from teleopit_agents.config import apply_overrides, preset
@@ -42,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
         print(row)
         return 0
     from teleopit_agents.ppo import cfg_from_dict, load_checkpoint, train
+    from teleopit_agents.resume import ResumeRefused
 
     if args.resume is not None and args.resume.exists():
         saved = cfg_from_dict(load_checkpoint(args.resume)["cfg"])
@@ -50,6 +55,11 @@ def main(argv: list[str] | None = None) -> int:
 
         if extra:
             cfg = dataclasses.replace(cfg, **extra)
-    row = train(cfg, resume=args.resume, max_iterations=args.max_iterations, progress=not args.no_progress)
+    try:
+        row = train(cfg, resume=args.resume, max_iterations=args.max_iterations, progress=not args.no_progress,
+                    max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes)
+    except ResumeRefused as exc:
+        print(f"teleopit train: {exc}", file=sys.stderr)
+        return 2
     print({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})
     return 0
