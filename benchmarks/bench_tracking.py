@@ -11,7 +11,14 @@ default; geodesic; gravity_z). A window's trajectory before its first terminatio
 rule, so this gives each reading's result exactly from one rollout. After its first termination (default
 reading) a window stops counting.
 
-Outputs in ``--out``: ``results.json``, ``windows.csv``, ``table.md``, ``sr_survival.png``.
+Policies: our exports (``.pt`` / ``.pt2``) and TWIST2's released tracker (``--policy twist2``, or any path to a
+TWIST2 ONNX; ``twist2-xml`` runs it on TWIST2's own MuJoCo model as a check). Each runs in an env built from
+its policy contract (:mod:`teleopit_envs.tracking.contract`: TWIST2 gets torque PD at 1 kHz, its gains and
+default pose, its 1432-float observation), on the same windows, judged by the same termination readings and
+metrics at the same 50 Hz; the baselines run under the paper's contract.
+
+Outputs in ``--out``: ``results.json``, ``windows.csv``, ``table.md`` (the published rows of
+``paper_tables.json`` quoted beside ours), ``sr_survival.png``.
 
 ``--model with-hands`` runs every window twice, on the training G1 and on the teleop simulation's G1 (two
 dexterous hands on the wrists, the neck camera mount: :mod:`teleopit_envs.robots.g1_teleop`), and reports
@@ -44,9 +51,12 @@ BASELINES = ("pd_replay", "zero_action")
 ORIENTATION_MODES = ("tilt", "geodesic", "gravity_z")
 DEFAULT_SPEC = "assets/datasets/default.toml"
 MIN_WINDOWS_TO_COMPARE = 20
-#: The paper's published rows (on the authors' data); their numbers are not available offline.
-PUBLISHED = ("TWIST2", "SONIC", "HoloMotion", "Teleopit (paper)")
+#: The paper's published rows (on the authors' data), quoted from ``paper_tables.json`` under the data root.
+PUBLISHED = ("TWIST2", "SONIC", "HoloMotion", "Teleopit")
+PUBLISHED_COLUMNS = ("sr_pct", "mpjpe_m", "root_pos_m", "root_ori_rad", "root_vel_mps")
+PAPER_TABLES = "paper_tables.json"
 NOT_AVAILABLE = "not available offline"
+BENCH_CONTROL_DT = 0.02  # windows are judged every 20 ms
 
 Controller = Callable[[dict, object], np.ndarray]
 
@@ -101,12 +111,46 @@ class WindowResult:
 
 
 # ----------------------------------------------------------------------------- controllers
-def policy_controller(path: str | Path) -> Controller:
-    """The exported policy's mean action from the env observation (history included)."""
-    from teleopit_agents.policy import TrackingPolicy
+class Twist2Controller:
+    """TWIST2's action from the core's state: its own observation (history kept here), raw output returned.
 
-    policy = TrackingPolicy.load(path)
-    return lambda obs, core: policy(obs["policy"], obs.get("policy_history"))
+    At decision step k the robot is read now, the reference at frame f + 1 (tau = (k+1) dt, slots 0-34)
+    and at frame f (tau = k dt, slots 1397-1431), the previous raw action from the core.
+    """
+
+    def __init__(self, policy):
+        from teleopit_envs.tracking.twist2 import Twist2Observation
+
+        self.policy = policy
+        self.contract = policy.contract
+        self._make = lambda n: Twist2Observation(n, self.contract.actuation.default_joint_pos, self.contract.history_length)
+        self.obs = None
+
+    def reset(self, core) -> None:
+        self.obs = self._make(core.num_envs)
+
+    def __call__(self, obs: dict, core) -> np.ndarray:
+        if self.obs is None or self.obs.num_envs != core.num_envs:
+            self.reset(core)
+        lib = core.library
+        o = self.obs(core.robot_state(), lib.frame(core.clip, core.frame + 1), lib.frame(core.clip, core.frame), core.action)
+        return self.policy(o)
+
+
+def policy_controller(path: str | Path) -> Controller:
+    """The policy's action from the env observation (ours: the mean from obs + history; TWIST2: :class:`Twist2Controller`)."""
+    return load_controller(path)[0]
+
+
+def load_controller(spec: str | Path):
+    """(controller, contract) of a policy file or built-in name (``twist2``, ``twist2-xml``)."""
+    from teleopit_agents.policy import load_policy
+
+    policy = load_policy(spec)
+    contract = policy.contract
+    if contract.observation == "twist2":
+        return Twist2Controller(policy), contract
+    return (lambda obs, core: policy(obs["policy"], obs.get("policy_history"))), contract
 
 
 def pd_replay_action(core) -> np.ndarray:
@@ -152,13 +196,27 @@ def subset_windows(clips: list, cfg: BenchCfg) -> list:
     return wins[: cfg.max_windows] if cfg.max_windows else wins
 
 
-def make_env(clips: list, num_envs: int, cfg: BenchCfg):
-    """Vector env in eval mode with history, no rewind, orientation termination off (judged per reading)."""
+def env_cfg(cfg: BenchCfg, contract=None):
+    """The env config for a policy contract (default: the paper's): eval mode, orientation termination off.
+
+    Raises:
+        ContractMismatchError: the contract's control rate is not the benchmark's 50 Hz, or its robot model's
+            XML hash is not the one here.
+    """
+    from teleopit_envs.tracking.contract import check_setup, cfg_from_contract, paper_contract
+
+    contract = contract or paper_contract()
+    check_setup(contract, "teleopit bench tracking (windows judged at 50 Hz)", control_dt=BENCH_CONTROL_DT)
+    return cfg_from_contract(contract, eval=True, episode_length_s=cfg.horizon_s, nthread=cfg.nthread, model=cfg.model,
+                             **{"terminations.anchor_ori": 1e9})
+
+
+def make_env(clips: list, num_envs: int, cfg: BenchCfg, contract=None):
+    """Vector env in eval mode with history, no rewind, orientation termination off (judged per reading),
+    built from ``contract`` (default: the paper's)."""
     from teleopit_envs.tracking.factory import make_g1track_vector
 
-    return make_g1track_vector(num_envs, history=True, rewind=False, motions=clips, eval=True,
-                               episode_length_s=cfg.horizon_s, nthread=cfg.nthread, model=cfg.model,
-                               **{"terminations.anchor_ori": 1e9})
+    return make_g1track_vector(num_envs, history=True, rewind=False, motions=clips, cfg=env_cfg(cfg, contract))
 
 
 # ----------------------------------------------------------------------------- rollout
@@ -184,6 +242,8 @@ def rollout(env, wins: list, controller: Controller, cfg: BenchCfg, label: str =
     clip = np.array([w.clip_index for w in wins])
     time = np.array([w.start_s for w in wins], dtype=float)
     obs, _ = env.reset(options={"reset_mask": np.ones(n, bool), "clip": clip, "time": time})
+    if hasattr(controller, "reset"):
+        controller.reset(core)
     judges = _judges(core)
     terminated = {m: np.zeros((steps, n), bool) for m in ORIENTATION_MODES}
     cause = np.zeros(n, np.int64)
@@ -330,27 +390,74 @@ def _sr_cell(e: dict) -> str:
     return f"{e['sr']:.3f} [{lo:.2f}, {hi:.2f}]"
 
 
-def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "ours: LAFAN1 / PICO clips unless stated") -> str:
-    """The paper's layout: subsets side by side (SR, survival, MPJPE), published rows quoted first."""
+def load_published() -> dict | None:
+    """The paper's tracker comparison (``tracker_comparison`` of ``paper_tables.json`` under the data root), or None."""
+    from teleopit_envs.paths import data_root
+
+    root = data_root()
+    path = None if root is None else root / PAPER_TABLES
+    if path is None or not path.exists():
+        return None
+    doc = json.loads(path.read_text())
+    table = doc.get("tracker_comparison")
+    if table is None or tuple(table.get("columns", ())) != PUBLISHED_COLUMNS:
+        raise ValueError(f"{path}: 'tracker_comparison' missing or its columns are not {list(PUBLISHED_COLUMNS)}")
+    return table
+
+
+def published_subset(name: str) -> str | None:
+    """Which published subset a subset of ours is compared with: names starting ``mocap`` / ``pico``."""
+    for key in ("mocap", "pico"):
+        if name.lower().startswith(key):
+            return key
+    return None
+
+
+def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "ours: LAFAN1 / PICO clips unless stated",
+                   published: dict | None = None, data_names: dict[str, str] | None = None) -> str:
+    """The paper's layout: subsets side by side (SR, MPJPE, root pos / ori / vel, survival), published rows
+    (``paper_tables.json``, on the authors' data) quoted first, ours labelled "measured here" with the data named."""
     names = list(subsets)
+    data_names = data_names or {}
     head = ["method"]
     for s in names:
         n = next(iter(subsets[s].values()))["windows"] if subsets[s] else 0
         small = " (too small to compare)" if n < MIN_WINDOWS_TO_COMPARE else ""
-        head += [f"{s} SR [95% CI] (n={n}){small}", f"{s} survival", f"{s} MPJPE (m)"]
+        head += [f"{s} SR [95% CI] (n={n}){small}", f"{s} MPJPE (m)", f"{s} root pos (m)", f"{s} root ori (rad)",
+                 f"{s} root vel (m/s)", f"{s} survival"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for p in PUBLISHED:
-        lines.append("| " + " | ".join([f"{p} (published, on the authors' data)"] + [NOT_AVAILABLE] * (len(head) - 1)) + " |")
+        row = [f"{p} (published, on the authors' data)"]
+        for s in names:
+            key = published_subset(s)
+            values = None if published is None or key is None else published.get(key, {}).get(p)
+            if values is None:
+                row += [NOT_AVAILABLE if published is None else "-"] * 5 + ["-"]
+            else:
+                n_pub = published.get("windows", {}).get(key, "?")
+                row += [f"{values[0] / 100:.3f} (n={n_pub})"] + [f"{v:.3f}" for v in values[1:]] + ["-"]
+        lines.append("| " + " | ".join(row) + " |")
     for pol in _policies(subsets):
-        row = [pol]
+        row = [f"{pol} (measured here)"]
         for s in names:
             e = subsets[s].get(pol)
-            row += ["-"] * 3 if e is None else [_sr_cell(e), _fmt(e["survival"]), _fmt(e["mpjpe_m"], 4)]
+            row += ["-"] * 6 if e is None else [_sr_cell(e), _fmt(e["mpjpe_m"], 4), _fmt(e["root_pos_m"], 4),
+                                                 _fmt(e["root_ori_rad"], 4), _fmt(e["root_vel_mps"], 4), _fmt(e["survival"])]
         lines.append("| " + " | ".join(row) + " |")
-    note = (f"Published rows: the authors' numbers on their data (their mocap subset is BONES-SEED; {data_note}); "
-            f"{NOT_AVAILABLE} here, so those cells are left empty of numbers.")
+    if published is None:
+        note = (f"Published rows: the authors' numbers on their data (their mocap subset is BONES-SEED; {data_note}); "
+                f"{NOT_AVAILABLE} here ({PAPER_TABLES} not under the data root), so those cells are left empty of numbers.")
+    else:
+        note = (f"Published rows: quoted from {PAPER_TABLES} (published, on the authors' data: {published['windows'].get('mocap')} "
+                f"BONES-SEED mocap windows, {published['windows'].get('pico')} PICO windows; their simulator, Teleopit's "
+                f"termination rules); a subset of ours is set beside the published subset its name starts with. "
+                f"Measured here: {data_note}. Errors over successful windows only, as in the paper.")
+    data_lines = [f"- {s}: {data_names[s]}" for s in names if s in data_names]
     out = ["# Tracking benchmark", "", note,
-           f"Subsets with fewer than {MIN_WINDOWS_TO_COMPARE} windows are marked as too small to compare.", ""] + lines
+           f"Subsets with fewer than {MIN_WINDOWS_TO_COMPARE} windows are marked as too small to compare.", ""]
+    if data_lines:
+        out += ["Data measured here:", "", *data_lines, ""]
+    out += lines
     out += ["", "## Root errors (successful windows only)", ""] + _root_table(subsets)
     out += ["", "## SR under the three readings of the orientation termination", ""] + _mode_table(subsets)
     return "\n".join(out) + "\n"
@@ -427,7 +534,10 @@ def run_benchmark(policies: list[str], subsets: list[Subset], cfg: BenchCfg, bas
     """Every policy and baseline on every subset. Returns ({subset: {policy: summary}}, per-window results)."""
     names = [policy_name(p) for p in policies]
     _check_names(names)
-    controllers = [(n, policy_controller(p)) for n, p in zip(names, policies)] + [(b, baseline_controller(b)) for b in baselines]
+    controllers = [(n, *load_controller(p)) for n, p in zip(names, policies)] + [(b, baseline_controller(b), None)
+                                                                                 for b in baselines]
+    for _, _, contract in controllers:
+        env_cfg(cfg, contract)  # refuse a contract mismatch before any rollout
     table: dict[str, dict[str, dict]] = {}
     rows: list[WindowResult] = []
     for subset in subsets:
@@ -437,14 +547,19 @@ def run_benchmark(policies: list[str], subsets: list[Subset], cfg: BenchCfg, bas
         if not wins:
             print(f"{subset.name}: no window of {cfg.horizon_s:g} s in {len(clips)} clips: skipped", file=sys.stderr)
             continue
-        env = make_env(clips, len(wins), cfg)
-        clip_names = list(env.unwrapped.clip_names)
-        for name, controller in controllers:
+        envs: dict = {}  # one env per distinct config (the paper's, TWIST2's torque PD at 1 kHz, ...)
+        for name, controller, contract in controllers:
+            key = env_cfg(cfg, contract)
+            if key not in envs:
+                envs[key] = make_env(clips, len(wins), cfg, contract)
+            env = envs[key]
+            clip_names = list(env.unwrapped.clip_names)
             res = evaluate(name, controller, env, wins, subset.name, clip_names, cfg)
             rows += res
             table[subset.name][name] = summarize(res, cfg.horizon_steps)
             _print_line(subset.name, name, table[subset.name][name])
-        env.close()
+        for env in envs.values():
+            env.close()
     return table, rows
 
 
@@ -473,7 +588,7 @@ def write_outputs(out: Path, table: dict, rows: list[WindowResult], cfg: BenchCf
                       **(extra or {})}}
     (out / "results.json").write_text(json.dumps(doc, indent=2))
     write_csv(out / "windows.csv", rows, cfg.horizon_steps)
-    md = table_markdown(table)
+    md = table_markdown(table, published=load_published(), data_names=(extra or {}).get("subsets"))
     if sim2sim:
         md += "\n" + "\n".join(gap_markdown(table, sim2sim["with_hands"], sim2sim["gap"])) + "\n"
     (out / "table.md").write_text(md)
@@ -525,7 +640,8 @@ def parse_subsets(motions: list[str] | None, names: list[str] | None) -> list[Su
 
 def build_parser(prog: str = "teleopit bench tracking") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    p.add_argument("--policy", action="append", default=[], help="exported policy (.pt / .pt2); repeat for several")
+    p.add_argument("--policy", action="append", default=[],
+                   help="exported policy (.pt / .pt2), a TWIST2 ONNX, or 'twist2' / 'twist2-xml'; repeat for several")
     p.add_argument("--motions", action="append", help="clip folder, motion file, dataset-spec TOML or 'builtin'; repeat")
     p.add_argument("--subset", action="append", help="subset name (a spec's split), paired with --motions by order")
     p.add_argument("--out", type=Path, default=Path("runs/bench_tracking"))
@@ -553,8 +669,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         subsets = parse_subsets(args.motions, args.subset)
         cfg = cfg_from_args(args)
+        from teleopit_agents.policy import is_twist2_name
+
         for p in args.policy:
-            if not Path(p).exists():
+            if not is_twist2_name(p) and not Path(p).exists():
                 raise FileNotFoundError(f"--policy {p}: no such file")
         start = snapshot()
         if start["others_cpu_cores"] and start["others_cpu_cores"] > 0.3:

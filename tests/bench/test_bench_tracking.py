@@ -95,8 +95,24 @@ def test_table_layout(bench_run):
     text = (out / "table.md").read_text()
     for name in ("TWIST2", "SONIC", "HoloMotion", "pd_replay", "zero_action", "untrained"):
         assert name in text
-    assert "published, on the authors' data" in text and "not available offline" in text
+    assert "published, on the authors' data" in text and ("not available offline" in text or "paper_tables.json" in text)
     assert "(n=2) (too small to compare)" in text
+
+
+def test_table_quotes_published_rows_beside_ours():
+    """All five published columns per subset, from the paper's table; ours labelled "measured here" with the data named."""
+    published = {"windows": {"mocap": 181, "pico": 67},
+                 "mocap": {"TWIST2": [43.1, 0.248, 0.372, 0.235, 0.245]}, "pico": {"TWIST2": [64.2, 0.209, 1.003, 0.292, 0.417]}}
+    entry = {"windows": 30, "sr": 0.5, "sr_ci95": [0.3, 0.7], "survival": 0.75, "mpjpe_m": 0.04, "root_pos_m": 0.5,
+             "root_ori_rad": 0.1, "root_vel_mps": 0.2, "sr_by_orientation_reading": {m: {"sr": 0.5} for m in bt.ORIENTATION_MODES}}
+    text = bt.table_markdown({"mocap": {"twist2": entry}, "pico_walks": {"twist2": entry}}, published=published,
+                             data_names={"mocap": "assets/datasets/default.toml", "pico_walks": "five PICO walks"})
+    row = next(line for line in text.splitlines() if line.startswith("| TWIST2 (published"))
+    assert "0.431 (n=181) | 0.248 | 0.372 | 0.235 | 0.245 | - | 0.642 (n=67) | 0.209 | 1.003 | 0.292 | 0.417 | -" in row
+    ours = next(line for line in text.splitlines() if line.startswith("| twist2 (measured here)"))
+    assert "0.500 [0.30, 0.70] | 0.0400 | 0.5000 | 0.1000 | 0.2000 | 0.750" in ours
+    assert "- pico_walks: five PICO walks" in text
+    assert "| SONIC (published, on the authors' data) | - |" in text  # no SONIC numbers given: dashes
 
 
 def run_default_env(clip_index: int, horizon_s: float):
