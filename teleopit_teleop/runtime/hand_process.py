@@ -24,16 +24,47 @@ from teleopit_teleop.shm_channel import ShmLatestArray
 IN_SIZE = 2 * 26 * 3 + 2
 
 
-def pack_hands(frame) -> np.ndarray | None:
-    """The in-channel row of an :class:`~teleopit_teleop.xr_frame.XRFrame` (``None`` without hands)."""
-    if frame.left_hand is None and frame.right_hand is None:
-        return None
+def pack_hands(frame) -> np.ndarray:
+    """The in-channel row of an :class:`~teleopit_teleop.xr_frame.XRFrame` (an absent hand: zeros, inactive)."""
     row = np.zeros(IN_SIZE)
     for k, hand in enumerate((frame.left_hand, frame.right_hand)):
         if hand is not None:
             row[k * 78 : (k + 1) * 78] = np.asarray(hand.joint_pos_w).reshape(-1)
             row[156 + k] = float(hand.is_active)
     return row
+
+
+class HandRelax:
+    """A hand that goes inactive or absent holds its last command ``hold_s``, then eases to the open pose.
+
+    Per hand ``k`` inactive since ``t0`` with command ``q_held`` then:
+    ``q = q_held + (q_open - q_held) * clip((t - t0 - hold_s) / relax_s, 0, 1)``.
+
+    Args:
+        q_open: Both hands' open pose (left then right).
+        hold_s: Seconds the last command is held.
+        relax_s: Seconds of the linear ease to the open pose.
+    """
+
+    def __init__(self, q_open: np.ndarray, hold_s: float = 0.5, relax_s: float = 1.0) -> None:
+        self.q_open = np.asarray(q_open, float).copy()
+        self.hold_s, self.relax_s = hold_s, relax_s
+        self._since: list[float | None] = [None, None]
+        self._held: list[np.ndarray | None] = [None, None]
+
+    def step(self, q: np.ndarray, active: np.ndarray, now_s: float) -> np.ndarray:
+        """``q`` with each inactive hand's part held or eased (``active``: two flags)."""
+        n = len(q) // 2
+        for k in range(2):
+            part = slice(k * n, (k + 1) * n)
+            if active[k]:
+                self._since[k] = self._held[k] = None
+                continue
+            if self._since[k] is None:
+                self._since[k], self._held[k] = now_s, q[part].copy()
+            w = float(np.clip((now_s - self._since[k] - self.hold_s) / self.relax_s, 0.0, 1.0))
+            q[part] = self._held[k] + (self.q_open[part] - self._held[k]) * w
+        return q
 
 
 def retarget_row(row: np.ndarray, retargeters: list, q: np.ndarray) -> np.ndarray:
@@ -65,6 +96,7 @@ def hand_process_main(in_name: str, out_name: str, stop_name: str, n: int, q0: l
     ch_out = ShmLatestArray((n,), name=out_name)
     ch_stop = ShmLatestArray((1,), name=stop_name)
     q = np.asarray(q0, dtype=float).copy()
+    relax = HandRelax(q)
     ch_out.publish(q, 0)  # ready
     min_period = 1.0 / rate_hz
     last_seq, last_t = 0, 0.0
@@ -78,7 +110,7 @@ def hand_process_main(in_name: str, out_name: str, stop_name: str, n: int, q0: l
         if msg is None or msg.seq == last_seq:
             continue
         last_seq, last_t = msg.seq, time.monotonic()
-        q = retarget_row(msg.value, retargeters, q)
+        q = relax.step(retarget_row(msg.value, retargeters, q), msg.value[156:158] > 0, last_t)
         ch_out.publish(q, msg.stamp_ns)
 
 
@@ -113,9 +145,7 @@ class HandProcess:
         return self.ch_out.read() is not None
 
     def submit(self, frame, stamp_ns: int) -> None:
-        row = pack_hands(frame)
-        if row is not None:
-            self.ch_in.publish(row, stamp_ns)
+        self.ch_in.publish(pack_hands(frame), stamp_ns)
 
     def take(self):
         """The newest command if new: ``Stamped`` (q, arrival stamp of its frame), else ``None``."""

@@ -110,6 +110,7 @@ class HandLoop(_PacedConsumer):
         self.max_iter = max_iter
         self.out: LatestChannel[np.ndarray] = LatestChannel("hands/cmd")
         self.q = driver.open_pose()
+        self.relax = None  # HandRelax, built with the first command (its open pose is the driver's)
         self.retargeters: list | None = None
         self._last_t = 0.0
         self._seq = 0
@@ -129,7 +130,7 @@ class HandLoop(_PacedConsumer):
             self.events.emit("hands_unavailable", f"{self.hand}: {exc}")
 
     def tick(self) -> None:
-        from teleopit_teleop.runtime.hand_process import pack_hands, retarget_row
+        from teleopit_teleop.runtime.hand_process import HandRelax, pack_hands, retarget_row
 
         msg = self._next_message()
         if msg is None:
@@ -137,8 +138,11 @@ class HandLoop(_PacedConsumer):
         t0 = time.monotonic()
         self._last_t = t0
         row = pack_hands(msg.value)
-        if self.retargeters and row is not None:
+        if self.retargeters:
             self.q = retarget_row(row, self.retargeters, self.q)
+        if self.relax is None:
+            self.relax = HandRelax(self.driver.open_pose())
+        self.q = self.relax.step(self.q, row[156:158] > 0, t0)  # an inactive hand holds, then opens
         self.driver.send(self.q)
         self.out.publish(self.q.copy())
         self.stats.output(time.monotonic() - t0, time.monotonic_ns() * 1e-9 - msg.stamp_ns * 1e-9)
