@@ -1,0 +1,110 @@
+"""``teleopit bench learn --minutes M``: one figure for "how well the tracker learns" at a wall-time budget.
+
+Trains a fresh policy for ``M`` minutes of wall time (``teleopit_agents.ppo.train`` with ``max_wall_s``),
+exports it, and evaluates it in eval mode on the dataset spec's **validation** windows (10 s windows every
+2.5 s by default) with the tracking benchmark's own rollout and metrics. Writes ``learn.json``: survival, SR,
+MPJPE, env-steps done, env-steps/s, the training curve (env-steps, episode length, reward per step) and
+the load the run was under (other processes' CPU at start and end, and sampled while it trained).
+
+Variants are compared by running it once per variant with ``field=value`` overrides on the same machine on
+the same day, one change at a time, e.g.::
+
+    teleopit bench learn --minutes 20 --out out/learn/base
+    teleopit bench learn --minutes 20 --out out/learn/kl002 ppo.desired_kl=0.02
+
+Never run it beside a training job (pause it with ``kill -STOP PID``, resume with ``kill -CONT PID``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from benchmarks import machine
+from benchmarks.bench_ppo import OthersMonitor
+
+
+def curve(progress_csv: Path) -> list[dict]:
+    """The per-iteration rows that matter for learning, from a run's ``progress.csv``."""
+    keep = ("iteration", "env_steps", "wall_s", "episode_length", "reward_per_step", "timeout_share", "steps_per_s")
+    out = []
+    with open(progress_csv) as f:
+        for row in csv.DictReader(f):
+            out.append({k: float(row[k]) if row.get(k) not in (None, "") else None for k in keep})
+    return out
+
+
+def evaluate_val(policy_path: Path, spec: str, split: str, stride_s: float, max_windows: int | None) -> dict:
+    """The tracking benchmark's summary of ``policy_path`` on ``split`` of ``spec`` (no baselines)."""
+    from benchmarks.bench_tracking import BenchCfg, Subset, run_benchmark
+
+    cfg = BenchCfg(stride_s=stride_s, max_windows=max_windows, progress=False)
+    table, _ = run_benchmark([str(policy_path)], [Subset(split, spec)], cfg, baselines=())
+    return table[split][policy_path.stem]
+
+
+def run(minutes: float, config: str, overrides: list[str], out: Path, spec: str, split: str, stride_s: float,
+        max_windows: int | None = None) -> dict:
+    from teleopit_agents import ppo
+    from teleopit_agents.config import apply_overrides, preset
+    from teleopit_agents.export import export
+
+    cfg = apply_overrides(preset(config), overrides)
+    cfg = dataclasses.replace(cfg, log_dir=str(out / "run"), checkpoint_every=10**9)
+    start = machine.snapshot()
+    with OthersMonitor() as others:
+        t0 = time.perf_counter()
+        last = ppo.train(cfg, progress=False, max_wall_s=60.0 * minutes)
+        train_s = time.perf_counter() - t0
+    paths = export(out / "run" / "checkpoint.pt", out / "policy", formats=("torchscript",))
+    t1 = time.perf_counter()
+    summary = evaluate_val(paths["torchscript"], spec, split, stride_s, max_windows)
+    eval_s = time.perf_counter() - t1
+    end = machine.snapshot()
+    rows = curve(out / "run" / "progress.csv")
+    steps_per_s = (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"]) if len(rows) > 1 else None
+    return {
+        "config": config, "overrides": overrides, "budget_minutes": minutes,
+        "env_steps": int(last.get("env_steps", 0)), "iterations": int(last.get("iteration", 0)),
+        "train_wall_s": train_s, "env_steps_per_s": steps_per_s, "eval_wall_s": eval_s,
+        "val": {"spec": spec, "split": split, "stride_s": stride_s, "windows": summary["windows"],
+                "survival": summary["survival"], "sr": summary["sr"], "sr_ci95": summary["sr_ci95"],
+                "mpjpe_mm": summary.get("mpjpe"), "termination_causes": summary["termination_causes"]},
+        "curve": rows, "machine": {**machine.machine_record(start, end), "others_during_training": others.record()},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from teleopit_envs.motion.dataset import DEFAULT_SPEC
+
+    p = argparse.ArgumentParser(prog="teleopit bench learn", description=__doc__.splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n", 1)[1])
+    p.add_argument("--minutes", type=float, required=True, help="training wall-time budget")
+    p.add_argument("--config", default="cpu", choices=["cpu", "paper"])
+    p.add_argument("--out", type=Path, default=Path("out/bench_learn"))
+    p.add_argument("--spec", default=str(DEFAULT_SPEC), help="dataset spec whose split is evaluated")
+    p.add_argument("--split", default="val")
+    p.add_argument("--stride", type=float, default=2.5, help="seconds between window starts")
+    p.add_argument("--max-windows", type=int, default=None, help="first N windows only (smoke runs)")
+    p.add_argument("overrides", nargs="*", help="field=value, e.g. ppo.desired_kl=0.02 num_envs=512")
+    args = p.parse_args(argv)
+    if args.minutes <= 0:
+        p.error(f"--minutes must be > 0, got {args.minutes}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    result = run(args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows)
+    (args.out / "learn.json").write_text(json.dumps(result, indent=2))
+    v = result["val"]
+    print(f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps']:,} env-steps in "
+          f"{result['train_wall_s']:.0f} s ({result['env_steps_per_s'] or float('nan'):.0f}/s); val n={v['windows']} "
+          f"survival {v['survival']:.3f} SR {v['sr']:.2f}; contended={result['machine']['contended']}")
+    print(f"wrote {args.out / 'learn.json'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

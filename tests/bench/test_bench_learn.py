@@ -1,0 +1,25 @@
+"""bench learn: trains within its budget, evaluates the val windows with the tracking benchmark, writes the figure."""
+
+import json
+
+import pytest
+
+from benchmarks import bench_learn
+
+
+def test_budget_export_and_val_figure(tmp_path):
+    # A budget far under one iteration: train stops after its first iteration (8 envs x 24 steps).
+    rc = bench_learn.main(["--minutes", "0.001", "--out", str(tmp_path), "--spec", "builtin", "--split", "val",
+                           "--max-windows", "2", "num_envs=8", "motions=builtin", "env_threads=1", "torch_threads=1"])
+    assert rc == 0
+    result = json.loads((tmp_path / "learn.json").read_text())
+    assert result["env_steps"] == 8 * 24 and result["iterations"] == 1
+    assert len(result["curve"]) == 1 and result["curve"][0]["env_steps"] == 8 * 24
+    assert result["val"]["windows"] == 2 and 0.0 <= result["val"]["survival"] <= 1.0
+    assert result["overrides"][0] == "num_envs=8"
+    assert (tmp_path / "policy.pt").exists() and "contended" in result["machine"]
+
+
+def test_refuses_a_non_positive_budget(tmp_path):
+    with pytest.raises(SystemExit):
+        bench_learn.main(["--minutes", "0", "--out", str(tmp_path)])
