@@ -4,6 +4,10 @@ Every exported tracking policy has one signature: ``(obs (B, 167), obs_history (
 (the Gaussian mean; a NoHistory policy ignores ``obs_history``). Formats: TorchScript ``.pt`` (for C++ and
 the runtime), ``torch.export`` ``.pt2`` (TorchScript is deprecated in torch 2.13), and ONNX (opset 18,
 inputs ``obs``, ``obs_history``, output ``actions``) when ``onnx`` is installed.
+
+The ``.json`` beside them holds the training metadata and the policy contract (``contract``:
+:class:`teleopit_envs.tracking.contract.PolicyContract`, the paper's for every policy trained here); the
+TorchScript file carries the same JSON as its ``meta.json`` extra file.
 """
 
 from __future__ import annotations
@@ -48,7 +52,16 @@ def actor_from_checkpoint(path: str | Path) -> tuple[GaussianActor, dict]:
     meta = {"env_id": cfg.env_id, "g1_xml_sha256": ck.get("g1_xml_sha256") or xml_sha256(), "preset": cfg.preset, "env_steps": ck["env_steps"], "iteration": ck["iteration"],
             "train_wall_s": ck.get("wall_s"), "train_cores": cfg.env_threads, "num_envs": cfg.num_envs,
             "use_history": cfg.use_history, "signature": "(obs (B,167), obs_history (B,10,167)) -> actions (B,29)"}
+    meta["contract"] = export_contract(meta["g1_xml_sha256"]).to_dict()
     return actor, meta
+
+
+def export_contract(g1_xml_sha256: str, name: str = "g1track"):
+    """The contract written beside every export: the paper's (what ``Teleopit/G1Track-v0`` trains under),
+    with the hash of the ``g1_mjlab.xml`` the checkpoint was trained on."""
+    from teleopit_envs.tracking.contract import paper_contract
+
+    return paper_contract(xml_sha256=g1_xml_sha256, history_length=HISTORY, name=name)
 
 
 def example_inputs(batch: int = 2) -> tuple[torch.Tensor, torch.Tensor]:
@@ -59,8 +72,9 @@ def example_inputs(batch: int = 2) -> tuple[torch.Tensor, torch.Tensor]:
 def export(ckpt: str | Path, out: str | Path, formats: tuple[str, ...] = ("torchscript", "torch_export", "onnx")) -> dict[str, Path]:
     """Write the requested formats next to ``out`` (``.pt``, ``.pt2``, ``.onnx``) plus ``.json`` metadata."""
     actor, meta = actor_from_checkpoint(ckpt)
-    module = DeterministicPolicy(actor).eval()
     out = Path(out)
+    meta["contract"] = export_contract(meta["g1_xml_sha256"], out.stem).to_dict()
+    module = DeterministicPolicy(actor).eval()
     out.parent.mkdir(parents=True, exist_ok=True)
     written: dict[str, Path] = {}
     inputs = example_inputs()

@@ -58,3 +58,28 @@ def test_onnx_export_matches(tmp_path):
     obs, hist = example_inputs(4)
     got = sess.run(["actions"], {"obs": obs.numpy(), "obs_history": hist.numpy()})[0]
     torch.testing.assert_close(torch.as_tensor(got), DeterministicPolicy(actor)(obs, hist), atol=1e-5, rtol=0)
+
+
+def test_export_writes_the_contract_and_it_loads_back(tmp_path):
+    import json
+
+    from teleopit_envs.tracking.contract import PolicyContract, paper_contract
+
+    path, _actor = _checkpoint(tmp_path)
+    written = export(path, tmp_path / "mypolicy", formats=("torchscript", "torch_export"))
+    meta = json.loads(written["meta"].read_text())
+    contract = PolicyContract.from_dict(meta["contract"])
+    assert contract == paper_contract(xml_sha256=meta["g1_xml_sha256"], name="mypolicy")
+    for fmt in ("torchscript", "torch_export"):
+        assert TrackingPolicy.load(written[fmt]).contract == contract
+
+
+def test_shipped_exports_without_a_contract_still_load():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "assets" / "policies"
+    for name in ("g1track", "g1track_teleop"):
+        for suffix in (".pt", ".pt2"):
+            pol = TrackingPolicy.load(root / f"{name}{suffix}")
+            assert pol.contract.observation == "teleopit_g1track" and pol.contract.history_length == 10
+            assert pol(np.zeros((1, 167), np.float32), np.zeros((1, 10, 167), np.float32)).shape == (1, 29)
