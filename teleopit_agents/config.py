@@ -22,6 +22,10 @@ class NetworkCfg:
     critic_hidden: tuple[int, ...] = (512, 256, 128)
     conv_channels: tuple[int, ...] = (64, 32, 16)
     init_std: float = 0.5
+    # The critic's own Conv1d history encoder (the paper's). False: the critic reads only the current privileged
+    # observation, which already holds the true state (a documented difference; half of a mini-batch step was the
+    # two encoders). The actor keeps its encoder either way.
+    critic_history: bool = True
 
 
 @dataclass(frozen=True)

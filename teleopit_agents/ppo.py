@@ -49,14 +49,15 @@ def make_env(cfg: TrainCfg) -> BatchedTrackingEnv:
 def make_models(cfg: TrainCfg, act_dim: int = 29) -> tuple[GaussianActor, Critic]:
     net = cfg.network
     actor = GaussianActor(POLICY_DIM, act_dim, net.actor_hidden, net.conv_channels, cfg.use_history, net.init_std)
-    critic = Critic(CRITIC_DIM, net.critic_hidden, net.conv_channels, cfg.use_history)
+    critic = Critic(CRITIC_DIM, net.critic_hidden, net.conv_channels, cfg.use_history and net.critic_history)
     return actor, critic
 
 
 def policy_keys(cfg: TrainCfg) -> tuple[list[str], list[str]]:
-    if cfg.use_history:
-        return ["policy", "policy_history"], ["critic", "critic_history"]
-    return ["policy"], ["critic"]
+    """The observation keys the actor and the critic read."""
+    if not cfg.use_history:
+        return ["policy"], ["critic"]
+    return ["policy", "policy_history"], ["critic", "critic_history"] if cfg.network.critic_history else ["critic"]
 
 
 def wrap_models(cfg: TrainCfg, actor: GaussianActor, critic: Critic):
@@ -93,7 +94,7 @@ def adapt_lr(lr: float, kl: float, desired: float, lo: float, hi: float) -> floa
 def update_normalizers(cfg: TrainCfg, actor: GaussianActor, critic: Critic, batch) -> None:
     hist = (lambda k: batch.get(k)) if cfg.use_history else (lambda k: None)
     actor.body.update_normalizers(batch.get("policy"), hist("policy_history"))
-    critic.body.update_normalizers(batch.get("critic"), hist("critic_history"))
+    critic.body.update_normalizers(batch.get("critic"), hist("critic_history") if cfg.network.critic_history else None)
 
 
 @torch.no_grad()

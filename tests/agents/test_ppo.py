@@ -186,3 +186,14 @@ def test_sigterm_stops_at_an_iteration_boundary_with_a_whole_checkpoint(tmp_path
     assert ck["iteration"] == row["iteration"] == int(rows[-1]["iteration"])
     assert ck["env_steps"] == int(rows[-1]["env_steps"])
     assert signal.getsignal(signal.SIGTERM) is before  # the caller's handler is back
+
+
+def test_critic_without_history_reads_only_the_current_observation(tmp_path):
+    cfg = toy_cfg(tmp_path)
+    cfg = dataclasses.replace(cfg, network=dataclasses.replace(cfg.network, critic_history=False))
+    assert ppo.policy_keys(cfg) == (["policy", "policy_history"], ["critic"])
+    row = ppo.train(cfg, max_iterations=2, progress=False)
+    assert row["iteration"] == 2
+    ck = ppo.load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    assert not any("encoder" in k or "hist_norm" in k for k in ck["critic"])
+    assert any("encoder" in k for k in ck["actor"])
