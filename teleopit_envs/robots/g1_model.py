@@ -43,6 +43,10 @@ class SceneConfig:
     floor: bool = True
     actuators: bool = True
     free_base: bool = True
+    #: The XML's visual mesh geoms (density 0, no contacts, every body has an explicit inertial): False drops them
+    #: and their mesh files, so the model compiles from the XML alone (a training burst on a machine that carries
+    #: no meshes). Dynamics are unchanged; only rendering loses the robot's surface.
+    visual_meshes: bool = True
 
     def __post_init__(self) -> None:
         if self.timestep <= 0:
@@ -106,9 +110,22 @@ def load_g1_spec() -> mujoco.MjSpec:
     return mujoco.MjSpec.from_file(str(g1_xml_path()))
 
 
+def drop_visual_meshes(spec: mujoco.MjSpec) -> None:
+    """Delete every mesh geom that takes part in no contact, then every mesh no geom uses any more."""
+    for geom in list(spec.geoms):
+        if geom.type == mujoco.mjtGeom.mjGEOM_MESH and geom.contype == 0 and geom.conaffinity == 0:
+            spec.delete(geom)
+    used = {g.meshname for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH}
+    for mesh in list(spec.meshes):
+        if mesh.name not in used:
+            spec.delete(mesh)
+
+
 def build_g1_spec(cfg: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
     """The G1 tracking scene as a spec (callers may add more before compiling)."""
     spec = load_g1_spec()
+    if not cfg.visual_meshes:
+        drop_visual_meshes(spec)
     spec.modelname = "g1_tracking"
     opt = spec.option
     opt.timestep = cfg.timestep

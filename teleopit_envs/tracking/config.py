@@ -123,6 +123,8 @@ class G1TrackCfg:
     #: A policy contract's actuation (:class:`teleopit_envs.tracking.contract.Actuation`); ``None``: the paper's
     #: position actuators. Set by :func:`teleopit_envs.tracking.contract.cfg_from_contract`.
     actuation: Any = None
+    #: False: compile the G1 without its visual meshes (same dynamics; see ``SceneConfig.visual_meshes``).
+    visual_meshes: bool = True
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:

@@ -51,7 +51,7 @@ class TrackingCore:
         self.cfg = cfg
         self.clips = clips
         self.library = MotionLibrary(clips, fps=1.0 / cfg.control_dt)
-        self.model = build_tracking_model(SceneConfig(timestep=cfg.physics_dt), cfg.model, cfg.actuation)
+        self.model = build_tracking_model(SceneConfig(timestep=cfg.physics_dt, visual_meshes=cfg.visual_meshes), cfg.model, cfg.actuation)
         self.idx = G1Indices.from_model(self.model)
         # persistent: one MjData per simulation, so the stage computed after a step (mjSTAGE_VEL, which makes
         # positions, velocities and sensors current) is reused by the next step instead of recomputed.

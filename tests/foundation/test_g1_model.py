@@ -114,3 +114,24 @@ def test_xml_hash_mismatch_warns():
     assert check_xml_matches_trained(xml_sha256())
     with pytest.warns(UserWarning, match="differs from the one the policy was trained on"):
         assert not check_xml_matches_trained("0" * 64)
+
+
+def test_without_visual_meshes_the_dynamics_are_the_same():
+    import mujoco
+
+    from teleopit_envs.robots.g1_model import SceneConfig, build_g1_model
+
+    full, bare = build_g1_model(), build_g1_model(SceneConfig(visual_meshes=False))
+    assert full.nmesh > 0 and bare.nmesh == 0 and bare.ngeom < full.ngeom
+    np.testing.assert_array_equal(full.body_mass, bare.body_mass)
+    datas = [mujoco.MjData(m) for m in (full, bare)]
+    rng = np.random.default_rng(0)
+    for d in datas:
+        d.qpos[2] = 0.8
+    for _ in range(300):  # 1.5 s: falls, touches the floor with feet and body
+        ctrl = rng.normal(0.0, 0.3, full.nu)
+        for m, d in zip((full, bare), datas):
+            d.ctrl[:] = ctrl
+            mujoco.mj_step(m, d)
+    np.testing.assert_allclose(datas[1].qpos, datas[0].qpos, atol=1e-9)
+    assert datas[0].ncon > 0
