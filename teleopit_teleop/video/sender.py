@@ -1,6 +1,18 @@
-"""WebRTC video sender: the neck camera to the headset, with HTTP offer/answer signalling.
+"""WebRTC video sender: the neck camera to the headset, signalled over the bridge or over HTTP.
 
-Flow (the receiver offers, as in aiortc's server examples and every browser client)::
+**Bridge signalling, the PC offers** (what the PICO headset app does, ``BotRunner64/pico-bridge``
+``Assets/Scripts/PicoBridge/Camera/WebRtcCameraReceiver.cs``; driven by
+:class:`~teleopit_teleop.video.signalling.BridgeVideoSignalling`)::
+
+    headset app                                 host
+    StartReceivePcCamera {codec: "webrtc", ...} ->  arm(), create_offer()
+                      <- WebRtcOffer {"type": "offer", "sdp": ...}   (our candidates in the SDP,
+                      <- WebRtcIceCandidate {candidate, sdpMid, sdpMLineIndex} * n    and trickled)
+    WebRtcAnswer {"type": "answer", "sdp": ...}   ->  accept_answer()
+    WebRtcIceCandidate {...} (trickled)           ->  add_remote_candidate()
+    StopReceivePcCamera ""                        ->  disarm(): peers closed
+
+**HTTP signalling, the receiver offers** (kept for browsers; as in aiortc's server examples)::
 
     headset                                   host (this module)
     StartReceivePcCamera (bridge)   ->        arm()
@@ -9,11 +21,9 @@ Flow (the receiver offers, as in aiortc's server examples and every browser clie
     ICE / DTLS / SRTP (UDP)         <->       VP8 or H.264 (the offer's preference), newest frame
     StopReceivePcCamera (bridge)    ->        disarm(): peers closed, offers refused (409)
 
-Why HTTP and not the bridge's ``CUSTOM_TO_VR``/``CUSTOM_TO_PC``: the bridge server hands
-``CUSTOM_TO_PC`` payloads to nobody (only their length becomes an event) and the payload format of
-the real headset app is unknown, while an HTTP offer/answer endpoint is what any WebRTC client (a
-browser page on the headset, Unity WebRTC, aiortc) can use as it is. The offer must carry its ICE
-candidates (non-trickle; aiortc and browsers after ``icegatheringstate == complete`` do).
+An HTTP offer must carry its ICE candidates (non-trickle; aiortc and browsers after
+``icegatheringstate == complete`` do). Both paths share the peers (``max_peers``: a new one replaces
+the oldest).
 
 Everything runs on two daemon threads of this process: an asyncio loop (aiortc; encoding happens on
 its executor) and a stdlib HTTP server. A failure of a peer (ICE failure, the peer gone: no RTCP for
@@ -91,6 +101,28 @@ class OfferError(ValueError):
         self.reason = reason
 
 
+def parse_description(value: Any, kind: str) -> str:
+    """The SDP of a session description ``{"type": kind, "sdp": "v=0..."}`` (a JSON object or its text).
+
+    Raises:
+        OfferError: (400) naming the bad field.
+    """
+    if isinstance(value, (str, bytes)):
+        try:
+            value = json.loads(value)
+        except ValueError as exc:
+            raise OfferError(400, "not_json", f"{kind} is not JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise OfferError(400, "bad_field", f"{kind} must be a JSON object, got {type(value).__name__}")
+    if value.get("type") != kind:
+        raise OfferError(400, "bad_field", f"{kind} field 'type' must be {kind!r}, got {value.get('type')!r}")
+    sdp = value.get("sdp")
+    if not isinstance(sdp, str) or not sdp.startswith("v=0"):
+        shown = sdp[:40] if isinstance(sdp, str) else sdp
+        raise OfferError(400, "bad_field", f"{kind} field 'sdp' must be an SDP string starting with 'v=0', got {shown!r}")
+    return sdp
+
+
 def parse_offer(body: bytes) -> str:
     """The SDP of an offer request body ``{"type": "offer", "sdp": "..."}``; :class:`OfferError` naming the bad field."""
     try:
@@ -136,6 +168,9 @@ class VideoStats:
     loop_errors: int = 0
     frames_new: int = 0
     frames_repeated: int = 0
+    offers_made: int = 0
+    answers_received: int = 0
+    remote_candidates: int = 0
 
 
 class WebRTCVideoSender:
@@ -278,7 +313,9 @@ class WebRTCVideoSender:
             s = self._stats
             out = {"offers": s.offers, "answers": s.answers, "rejected": dict(s.rejected),
                    "mdns_candidates_dropped": s.mdns_candidates_dropped, "peers_connected": s.peers_connected,
-                   "peers_closed": dict(s.peers_closed), "sender_errors": s.sender_errors, "loop_errors": s.loop_errors}  # fmt: skip
+                   "peers_closed": dict(s.peers_closed), "sender_errors": s.sender_errors, "loop_errors": s.loop_errors,
+                   "offers_made": s.offers_made, "answers_received": s.answers_received,
+                   "remote_candidates": s.remote_candidates}  # fmt: skip
             new, rep = s.frames_new, s.frames_repeated
         for p in list(self._peers.values()):
             new += p.track.frames_new
@@ -342,15 +379,150 @@ class WebRTCVideoSender:
             self._stats.answers += 1
         return answer
 
-    async def _answer(self, offer_sdp: str) -> dict:
-        from aiortc import RTCConfiguration, RTCPeerConnection, RTCSessionDescription
+    # ------------------------------------------------------------------ the PC offers (bridge signalling)
+    def create_offer(self) -> tuple[int, dict]:
+        """A new peer offering the camera (video ``sendonly``), for the headset app to answer.
 
-        from teleopit_teleop.video.track import LatestFrameTrack
+        Returns:
+            ``(peer_id, {"type": "offer", "sdp": ...})``; the SDP carries our host candidates.
+
+        Raises:
+            OfferError: Not armed, not running, or no offer within ``answer_timeout_s``.
+        """
+        with self._lock:
+            self._stats.offers_made += 1
+        if not self._armed:
+            raise OfferError(409, "not_armed", "video is not started: the headset sends StartReceivePcCamera first")
+        loop = self._loop
+        if loop is None or not self.running:
+            raise OfferError(503, "stopped", "video sender is not running")
+        fut = asyncio.run_coroutine_threadsafe(self._offer(), loop)
+        try:
+            return fut.result(self.config.answer_timeout_s)
+        except TimeoutError:
+            fut.cancel()
+            raise OfferError(504, "timeout", f"no offer within {self.config.answer_timeout_s} s") from None
+
+    def accept_answer(self, peer_id: int, value: Any) -> None:
+        """Apply the headset's ``WebRtcAnswer`` value ``{"type": "answer", "sdp": ...}`` (does not block).
+
+        Raises:
+            OfferError: A malformed value (naming the field), or no such peer.
+        """
+        sdp = parse_description(value, "answer")
+        peer = self._peers.get(peer_id)
+        loop = self._loop
+        if peer is None or loop is None:
+            raise OfferError(409, "no_peer", f"WebRtcAnswer for peer {peer_id}, which is not open")
+        self._submit(self._accept(peer, sdp))
+
+    def add_remote_candidate(self, peer_id: int, value: Any) -> bool:
+        """Add a trickled ``WebRtcIceCandidate`` ``{"candidate", "sdpMid", "sdpMLineIndex"}`` (does not block).
+
+        Returns:
+            False when it was dropped (end of candidates, an mDNS ``.local`` address, no such peer).
+
+        Raises:
+            OfferError: A malformed value, naming the field.
+        """
+        from aiortc.sdp import candidate_from_sdp
+
+        if not isinstance(value, dict):
+            raise OfferError(400, "bad_field", f"ICE candidate must be a JSON object, got {type(value).__name__}")
+        text = value.get("candidate")
+        if not isinstance(text, str):
+            raise OfferError(400, "bad_field", f"ICE candidate field 'candidate' must be a string, got {text!r}")
+        mid, index = value.get("sdpMid"), value.get("sdpMLineIndex")
+        if mid is not None and not isinstance(mid, str):
+            raise OfferError(400, "bad_field", f"ICE candidate field 'sdpMid' must be a string, got {mid!r}")
+        if index is not None and (isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < 64):
+            raise OfferError(400, "bad_field", f"ICE candidate field 'sdpMLineIndex' must be a small integer, got {index!r}")
+        if not text.strip():
+            return False  # end of candidates
+        try:
+            cand = candidate_from_sdp(text.strip().removeprefix("a=").removeprefix("candidate:"))
+        except (ValueError, IndexError) as exc:
+            raise OfferError(400, "bad_field", f"ICE candidate field 'candidate' does not parse: {text[:80]!r} ({exc})") from None
+        if cand.ip.lower().endswith(".local"):
+            with self._lock:
+                self._stats.mdns_candidates_dropped += 1
+            return False
+        cand.sdpMid, cand.sdpMLineIndex = mid, index if index is not None else (0 if mid is None else None)
+        peer = self._peers.get(peer_id)
+        if peer is None or self._loop is None:
+            return False
+        self._submit(peer.pc.addIceCandidate(cand))
+        with self._lock:
+            self._stats.remote_candidates += 1
+        return True
+
+    def _submit(self, coro) -> None:
+        """Run ``coro`` on the loop; an exception is logged and counted, never raised here."""
+        assert self._loop is not None
+        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
+
+        def done(f) -> None:
+            if not f.cancelled() and f.exception() is not None:
+                with self._lock:
+                    self._stats.loop_errors += 1
+                log.warning("video: signalling step failed: %r", f.exception())
+
+        fut.add_done_callback(done)
+
+    async def _offer(self) -> tuple[int, dict]:
+        peer = await self._new_peer()
+        try:
+            peer.sender = peer.pc.addTransceiver(peer.track, direction="sendonly").sender
+            await peer.pc.setLocalDescription(await peer.pc.createOffer())
+        except BaseException:
+            await self._close(peer, "negotiation_failed")
+            raise
+        desc = peer.pc.localDescription
+        return peer.id, {"type": desc.type, "sdp": desc.sdp}
+
+    async def _accept(self, peer: _Peer, answer_sdp: str) -> None:
+        from aiortc import RTCSessionDescription
+
+        answer_sdp, dropped = drop_mdns_candidates(answer_sdp)
+        if dropped:
+            with self._lock:
+                self._stats.mdns_candidates_dropped += dropped
+        try:
+            await peer.pc.setRemoteDescription(RTCSessionDescription(sdp=answer_sdp, type="answer"))
+        except Exception:
+            await self._close(peer, "negotiation_failed")
+            raise
+        with self._lock:
+            self._stats.answers_received += 1
+
+    async def _answer(self, offer_sdp: str) -> dict:
+        from aiortc import RTCSessionDescription
 
         offer_sdp, dropped = drop_mdns_candidates(offer_sdp)
         if dropped:
             with self._lock:
                 self._stats.mdns_candidates_dropped += dropped
+        peer = await self._new_peer()
+        pc = peer.pc
+        try:
+            await pc.setRemoteDescription(RTCSessionDescription(sdp=offer_sdp, type="offer"))
+            if not any(t.kind == "video" and t.direction in ("recvonly", "sendrecv") for t in pc.getTransceivers()):
+                raise OfferError(400, "no_video", "offer field 'sdp': its video section does not receive (direction "
+                                 "must be recvonly or sendrecv)")  # fmt: skip
+            peer.sender = pc.addTrack(peer.track)
+            await pc.setLocalDescription(await pc.createAnswer())
+        except BaseException:
+            await self._close(peer, "negotiation_failed")
+            raise
+        desc = pc.localDescription
+        return {"type": desc.type, "sdp": desc.sdp}
+
+    async def _new_peer(self) -> _Peer:
+        """A peer connection with the camera track and its state handlers (the oldest peer closed if full)."""
+        from aiortc import RTCConfiguration, RTCPeerConnection
+
+        from teleopit_teleop.video.track import LatestFrameTrack
+
         while len(self._peers) >= self.config.max_peers:
             oldest = min(self._peers.values(), key=lambda p: p.id)
             await self._close(oldest, "replaced")
@@ -385,18 +557,7 @@ class WebRTCVideoSender:
             else:
                 self._spawn(self._close(peer, "closed_by_peer"))
 
-        try:
-            await pc.setRemoteDescription(RTCSessionDescription(sdp=offer_sdp, type="offer"))
-            if not any(t.kind == "video" and t.direction in ("recvonly", "sendrecv") for t in pc.getTransceivers()):
-                raise OfferError(400, "no_video", "offer field 'sdp': its video section does not receive (direction "
-                                 "must be recvonly or sendrecv)")  # fmt: skip
-            peer.sender = pc.addTrack(track)
-            await pc.setLocalDescription(await pc.createAnswer())
-        except BaseException:
-            await self._close(peer, "negotiation_failed")
-            raise
-        desc = pc.localDescription
-        return {"type": desc.type, "sdp": desc.sdp}
+        return peer
 
     async def _close(self, peer: _Peer, reason: str) -> None:
         if peer.closing:

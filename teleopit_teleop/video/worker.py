@@ -3,9 +3,11 @@
 :func:`add_video` builds a :class:`~teleopit_teleop.video.sender.WebRTCVideoSender` on the bridge's
 listen address (``--listen``, 127.0.0.1 by default), hooks it to the camera worker (every new JPEG is
 offered, latest-only), and adds a ``video`` worker at 10 Hz that arms/disarms it from the bridge's
-camera functions and raises when the sender's threads died, so the supervisor restarts it (0.2 s
-back-off, at most 10 times) like the other non-critical loops. Replays have no headset to send
-``StartReceivePcCamera``, so there the sender is armed from the start.
+camera functions, sends the headset app a ``WebRtcOffer`` over the bridge after each
+``StartReceivePcCamera`` (:mod:`.signalling`; the HTTP ``/offer`` endpoint stays up for browsers), and
+raises when the sender's threads died, so the supervisor restarts it (0.2 s back-off, at most 10 times)
+like the other non-critical loops. Replays have no headset to send ``StartReceivePcCamera``, so there
+the sender is armed from the start.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ def add_video(runtime) -> WebRTCVideoSender:
     from teleopit_teleop.runtime.workers import Worker
     from teleopit_teleop.video import aiortc_available
     from teleopit_teleop.video.control import BridgeCameraControl
+    from teleopit_teleop.video.signalling import BridgeVideoSignalling
 
     c = runtime.config
     if runtime.camera is None:
@@ -31,6 +34,7 @@ def add_video(runtime) -> WebRTCVideoSender:
     if c.input != "pico":
         sender.arm("replay input: no headset to send StartReceivePcCamera")
     control = BridgeCameraControl(lambda: getattr(runtime.source, "server", None))
+    signalling = BridgeVideoSignalling(sender, lambda: getattr(runtime.source, "server", None))
 
     def setup() -> None:
         if not sender.running:
@@ -41,6 +45,7 @@ def add_video(runtime) -> WebRTCVideoSender:
         if not sender.running:
             raise RuntimeError("video sender threads stopped")
         control.poll(sender)
+        signalling.poll()
 
     runtime.supervisor.add(Worker("video", tick, 10.0, critical=False, setup=setup))
     return sender
