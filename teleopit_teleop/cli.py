@@ -107,7 +107,8 @@ def _teleop_parser() -> argparse.ArgumentParser:
                    "Unitree G1 over unitree_sdk2py/DDS, starts damped, docs/teleop.md 'Real G1')")  # fmt: skip
     p.add_argument("--net-iface", default=None, help="--robot g1: network interface wired to the robot (e.g. enp3s0)")
     p.add_argument("--dds-domain", type=int, default=0, help="--robot g1: DDS domain id (default 0)")
-    p.add_argument("--policy", default=str(DEFAULT_POLICY), help="exported tracking policy .pt/.pt2")
+    p.add_argument("--policy", default=str(DEFAULT_POLICY),
+                   help="exported tracking policy .pt/.pt2, or twist2 (TWIST2's released tracker, its own torque PD at 1 kHz)")
     p.add_argument("--hand", default="linkerhand_l6_right", help="hand config on both wrists")
     p.add_argument("--record", default=None, help="record a 30 Hz MCAP session here")
     p.add_argument("--viewer", default="none", choices=("none", "meshcat", "mujoco"),

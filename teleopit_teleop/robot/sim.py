@@ -7,6 +7,12 @@ actuators (damping ``biasprm[2]`` is kept), so ``kp_scale = 0`` is the damping m
 uses the tracking env's formulas (:meth:`teleopit_envs.tracking.core.TrackingCore.robot_state`): body
 velocities from ``cvel`` moved to the body origin, the pelvis gyro ``imu_ang_vel`` and velocimeter
 ``imu_lin_vel``. Pacing to real time is the caller's job (the runtime's robot-link loop).
+
+With a policy contract's ``torque_pd`` actuation (TWIST2) the body actuators are motors instead
+(:func:`teleopit_envs.tracking.actuation.apply_actuation`, the contract's armature) and each
+:meth:`step` runs ``round(period_s / physics_dt)`` physics steps (5 at 1 kHz), recomputing
+``tau = clip(kp_scale Kp (q* - q) - Kd qdot, +-tau_max)`` before each: the same PD the benchmark runs,
+with the Kp ramp applied to Kp only (``kp_scale = 0`` is again the damping mode).
 """
 
 from __future__ import annotations
@@ -28,14 +34,24 @@ class SimRobot(RobotLink):
 
     Args:
         hand: Hand config name attached to both wrists (``None``: no hands).
-        physics_dt: Physics step (s); ``period_s`` is one step.
+        physics_dt: Physics step (s); ``period_s`` is one step (the paper's position PD).
+        actuation: A policy contract's :class:`~teleopit_envs.tracking.contract.Actuation` (``None``: the paper's).
+        period_s: The link period with ``torque_pd`` actuation (``period_s / physics_dt`` physics steps per :meth:`step`).
     """
 
-    def __init__(self, hand: str | None = "linkerhand_l6_right", physics_dt: float = 0.005) -> None:
+    def __init__(self, hand: str | None = "linkerhand_l6_right", physics_dt: float = 0.005, actuation=None,
+                 period_s: float = 0.005) -> None:
+        from teleopit_envs.tracking.actuation import apply_actuation
+
+        self.torque_pd = actuation is not None and actuation.kind == "torque_pd"
         spec, layout = build_teleop_spec(hand, neck=True, scene=SceneConfig(timestep=physics_dt))
+        apply_actuation(spec, actuation)
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self.period_s = physics_dt
+        self.actuation = actuation
+        self.physics_dt = physics_dt
+        self.substeps = max(1, int(round(period_s / physics_dt))) if self.torque_pd else 1
+        self.period_s = physics_dt * self.substeps
         self.hand_layout = layout
         m = self.model
         self.idx = G1Indices.from_model(m)
@@ -49,7 +65,10 @@ class SimRobot(RobotLink):
         self._neck_act = np.array([m.actuator(n).id for n in NECK_JOINTS], dtype=int)
         self._neck_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in NECK_JOINTS], dtype=int)
         self._body_act = self.idx.actuator_ids
-        self._kp = g1.kp_array()
+        self._kp = np.asarray(actuation.kp) if self.torque_pd else g1.kp_array()
+        if self.torque_pd:
+            self._kd, self._torque_limit = np.asarray(actuation.kd), np.asarray(actuation.torque_limit)
+        self.target_q = g1.default_joint_pos()
         self._gyro = self._sensor("imu_ang_vel")
         self._velo = self._sensor("imu_lin_vel")
         self.camera_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, NECK_CAMERA)
@@ -69,7 +88,8 @@ class SimRobot(RobotLink):
         d.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
         q0 = g1.default_joint_pos()
         d.qpos[self.idx.qpos_adr] = q0
-        d.ctrl[self._body_act] = q0
+        d.ctrl[self._body_act] = 0.0 if self.torque_pd else q0
+        self.target_q = q0.copy()
         if len(self._hand_act):
             d.ctrl[self._hand_act] = self.hand_lower
         self._set_kp(0.0)
@@ -77,15 +97,19 @@ class SimRobot(RobotLink):
 
     def _set_kp(self, scale: float) -> None:
         scale = float(np.clip(scale, 0.0, 1.0))
+        self.kp_scale = scale
+        if self.torque_pd:
+            return  # the torque PD reads kp_scale each physics step
         kp = self._kp * scale
         a = self._body_act
         self.model.actuator_gainprm[a, 0] = kp
         self.model.actuator_biasprm[a, 1] = -kp
-        self.kp_scale = scale
 
     def send(self, command: JointCommand) -> None:
         d = self.data
-        d.ctrl[self._body_act] = np.clip(command.body_q, self.joint_lower, self.joint_upper)
+        self.target_q = np.clip(command.body_q, self.joint_lower, self.joint_upper)
+        if not self.torque_pd:
+            d.ctrl[self._body_act] = self.target_q
         if len(self._hand_act) and len(command.hand_q) == len(self._hand_act):
             d.ctrl[self._hand_act] = np.clip(command.hand_q, self.hand_lower, self.hand_upper)
         if len(command.neck_q) == 2:
@@ -97,7 +121,16 @@ class SimRobot(RobotLink):
 
     def step(self) -> None:
         with self.lock:
-            mujoco.mj_step(self.model, self.data)
+            if not self.torque_pd:
+                mujoco.mj_step(self.model, self.data)
+                return
+            from teleopit_envs.tracking.actuation import pd_torque
+
+            m, d, idx = self.model, self.data, self.idx
+            for _ in range(self.substeps):
+                d.ctrl[self._body_act] = pd_torque(self.target_q, d.qpos[idx.qpos_adr], d.qvel[idx.dof_adr],
+                                                   self._kp * self.kp_scale, self._kd, self._torque_limit)
+                mujoco.mj_step(m, d)
 
     def read(self) -> RobotMeasurement:
         d = self.data

@@ -23,8 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from teleopit_envs.robots import g1_constants as g1
-from teleopit_envs.tracking.observations import policy_observation
-from teleopit_envs.tracking.wrappers import push_history
+from teleopit_teleop.runtime.policy_step import make_policy_step
 from teleopit_teleop.channels import FreshnessConfig, FreshnessMonitor, LatestChannel, Stamped
 from teleopit_teleop.reference_processor import ReferenceProcessor, RefPose, standing_pose
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
@@ -213,10 +212,9 @@ class ControlLoop:
         self.processor = ReferenceProcessor()
         self.buttons = ButtonMapper()
         self.out: LatestChannel[BodyCommand] = LatestChannel("body/cmd")
-        self.default_q = g1.default_joint_pos()
-        self.scale = g1.action_scale_array()
-        self.use_history = bool(getattr(policy, "use_history", True))
-        self.history: np.ndarray | None = None
+        # Observation, history and action -> targets come from the policy's contract (ours or TWIST2's).
+        self.policy_step = make_policy_step(policy)
+        self.default_q = self.policy_step.default_q.copy()
         self.action = np.zeros(g1.NUM_JOINTS)
         self.auto_mocap_s = auto_mocap_s
         self.stale_to_standing_s = stale_to_standing_s
@@ -261,7 +259,7 @@ class ControlLoop:
         if new == Mode.STANDING:
             self._standing = standing_pose(meas.root_pos_w, meas.root_quat_w)
             if old == Mode.DAMPING:
-                self.history = None
+                self.policy_step.reset()
                 self._control_since = time.monotonic()
         elif new == Mode.ARMS:
             self._standing = standing_pose(meas.root_pos_w, meas.root_quat_w)
@@ -316,17 +314,11 @@ class ControlLoop:
         if ref is None:
             ref = self.processor.step(now_s, override=self._standing)
         robot = meas.robot_state(self.action, self.default_q)
-        obs = policy_observation(robot, ref)
-        if self.history is None:
-            self.history = np.repeat(obs[:, None], 10, axis=1)
-        else:
-            self.history = push_history(self.history, obs)
-        action = np.asarray(self.policy(obs, self.history if self.use_history else None), dtype=np.float64).reshape(-1)
+        action, targets = self.policy_step(robot, ref, self.action)
         if not np.all(np.isfinite(action)):
             raise FloatingPointError("policy returned non-finite actions")
         self.action = action
         self.policy_steps += 1
-        targets = g1.action_to_target(action, self.default_q, self.scale, g1.ACTION_CLIP)
         self._publish(targets, mode, self.processor.last_pose, msg, fresh, t0)
 
     def _publish(self, q, mode, pose, msg, fresh, t0) -> None:

@@ -135,8 +135,19 @@ def _hand_model_available(hand: str) -> bool:
 
 
 def load_policy(path: str):
-    """The tracking policy, or :class:`TeleopError` naming what to do."""
+    """The tracking policy (a ``.pt``/``.pt2`` export, a TWIST2 ONNX, or ``twist2``), or :class:`TeleopError` naming what to do."""
+    from teleopit_agents.policy import is_twist2_name
+    from teleopit_agents.policy import load_policy as load_any
+
     p = Path(path)
+    if is_twist2_name(path) or p.suffix == ".onnx":
+        if path == "twist2-xml":
+            raise TeleopError("--policy twist2-xml is TWIST2 on its own MuJoCo model, a benchmark check only; "
+                              "the teleop sim is our G1 (g1_mjlab with hands): use --policy twist2")
+        try:
+            return load_any(path)
+        except Exception as exc:
+            raise TeleopError(f"cannot load tracking policy {path}: {exc}") from exc
     if not p.exists():
         raise TeleopError(
             f"tracking policy {p} not found. Train one (`teleopit train`) and export it "
@@ -161,6 +172,7 @@ class TeleopRuntime:
         self.modes = ModeMachine(self.events)
         self.policy = policy if policy is not None else load_policy(c.policy)
         self.robot = robot if robot is not None else self._make_robot()
+        self._check_contract()
         self.hand_driver = hand_driver if hand_driver is not None else self._make_hand_driver()
         self.source = source if source is not None else self._make_source()
         if hasattr(self.source, "add_event_listener"):  # bridge events (connected, refused, dropped...) -> /events
@@ -180,6 +192,17 @@ class TeleopRuntime:
     def _make_robot(self):
         from teleopit_teleop.robot import make_robot
 
+        contract = getattr(self.policy, "contract", None)
+        if contract is not None and contract.actuation.kind == "torque_pd":
+            if self.config.robot == "g1":
+                raise TeleopError(f"--policy {self.config.policy}: its contract's actuation is torque PD at "
+                                  f"{1 / contract.physics_dt:g} Hz (TWIST2); the real-G1 link sends position PD "
+                                  "targets: not supported, run it with --robot sim")
+            if self.config.robot == "sim":
+                from teleopit_teleop.robot.sim import SimRobot
+
+                return SimRobot(self.config.hand, physics_dt=contract.physics_dt, actuation=contract.actuation,
+                                period_s=1.0 / self.config.robot_hz)
         try:
             if self.config.robot == "g1":
                 return make_robot("g1", self.config.hand, net_iface=self.config.net_iface, domain_id=self.config.dds_domain)
@@ -190,6 +213,29 @@ class TeleopRuntime:
             if isinstance(exc, RobotBackendError):
                 raise TeleopError(str(exc)) from exc
             raise
+
+    def _check_contract(self) -> None:
+        """Refuse a policy whose contract this runtime would run differently (rate, history, physics, model, actuation)."""
+        contract = getattr(self.policy, "contract", None)
+        if contract is None:
+            return
+        from teleopit_envs.tracking.contract import ContractMismatchError, check_setup, paper_actuation, robot_xml_sha256
+        from teleopit_teleop.robot.sim import SimRobot
+        from teleopit_teleop.runtime.policy_step import PROCESSOR_QUANTITIES
+
+        where = f"teleop runtime, --robot {self.config.robot}"
+        kw: dict = {"control_dt": 1.0 / self.config.control_hz, "reference_quantities": PROCESSOR_QUANTITIES}
+        if isinstance(self.robot, SimRobot):
+            actuation = self.robot.actuation if self.robot.actuation is not None else paper_actuation()
+            kw.update(physics_dt=self.robot.physics_dt, actuation=actuation)
+            if contract.robot.name != "g1_mjlab":
+                raise TeleopError(str(ContractMismatchError("robot.name", contract.robot.name, "g1_mjlab (the teleop sim G1)", where)))
+            if contract.robot.xml_sha256 != "unchecked":
+                kw["robot_xml_sha256"] = robot_xml_sha256("g1_mjlab")
+        try:
+            check_setup(contract, where, **kw)
+        except ContractMismatchError as exc:
+            raise TeleopError(str(exc)) from exc
 
     def _make_hand_driver(self):
         from teleopit_teleop.hands_driver import MockHandDriver, SimHandDriver
@@ -260,6 +306,7 @@ class TeleopRuntime:
             sup.critical_failed,
         )
         self.control.robot_state = self.link.out
+        self.link.hold_q = self.control.default_q.copy()  # the policy's default pose until its first command
         self.hand_process = None
         if c.hands_process and self.hand_driver.num_joints and _hand_model_available(c.hand):
             from teleopit_teleop.runtime.hand_process import HandProcess
