@@ -128,8 +128,9 @@ def _teleop_parser() -> argparse.ArgumentParser:
     p.add_argument("--transport", default="tcp", choices=("tcp", "inproc"), help="replay transport (default tcp loopback)")
     p.add_argument("--camera", default="on", choices=("on", "off"), help="neck camera render process (sim; default on)")
     p.add_argument("--video", default="none", choices=("none", "webrtc"), help="neck camera to the headset over WebRTC (needs "
-                   "--camera on and the [teleop] extra; offers POSTed to http://LISTEN:VIDEO_PORT/offer; streams at once for "
-                   "replays, after StartReceivePcCamera for pico; default none)")  # fmt: skip
+                   "--camera on and the [teleop] extra; pico: the PC sends WebRtcOffer over the bridge after the app's "
+                   "StartReceivePcCamera; browsers POST offers to http://LISTEN:VIDEO_PORT/offer; replays stream at once; "
+                   "default none)")  # fmt: skip
     p.add_argument("--video-port", type=int, default=63902, help="WebRTC offer/answer HTTP port (default 63902; 0: any free)")
     p.add_argument("--no-keyboard", action="store_true", help="do not read mode keys from stdin")
     p.add_argument("--summary-json", default=None, help="write the run summary (rates, latencies, events) here")
