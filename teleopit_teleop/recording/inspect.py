@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from teleopit_teleop.recording.foxglove import LOG, SCENE, TF
 from teleopit_teleop.recording.topics import CAMERA_NECK, EVENTS, REFERENCE_ACTION, ROBOT_STATE, XR_RAW
 
 NUM_BODY = 29
@@ -78,7 +79,7 @@ def inspect_session(path: str | Path) -> SessionSummary:
     out.final_mode = ep.modes[-1] if ep.modes else ""
     mocap = np.array([m == "MOCAP" for m in ep.modes], dtype=bool)
     if mocap.any() and out.state_width >= NUM_BODY and out.action_width >= ROOT_WIDTH + NUM_BODY:
-        q, q_ref = ep.state[mocap, :NUM_BODY], ep.action[mocap, ROOT_WIDTH:ROOT_WIDTH + NUM_BODY]
+        q, q_ref = ep.state[mocap, :NUM_BODY], ep.action[mocap, ROOT_WIDTH : ROOT_WIDTH + NUM_BODY]
         out.mocap_joint_error_rad = float(np.abs(q - q_ref).mean())
     return out
 
@@ -130,7 +131,7 @@ def inspect_lerobot(root: str | Path) -> LeRobotSummary:
 
 def _report(s: SessionSummary, lr: LeRobotSummary | None) -> str:
     lines = [f"{s.path}: {s.duration_s:.1f} s, {s.synced_ticks} synchronised ticks"]
-    for topic in (ROBOT_STATE, REFERENCE_ACTION, XR_RAW, CAMERA_NECK, EVENTS):
+    for topic in (ROBOT_STATE, REFERENCE_ACTION, XR_RAW, CAMERA_NECK, EVENTS, LOG, TF, SCENE):
         lines.append(f"  {topic:<26} {s.counts.get(topic, 0):6d} messages")
     lines.append(f"  widths: state {s.state_width}, action {s.action_width}")
     modes = ", ".join(f"{m or '?'} {d:.1f} s" for m, d in s.mode_s.items())

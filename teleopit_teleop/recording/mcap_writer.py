@@ -9,6 +9,9 @@
   returns False, so the control loop carries on.
 * ``duration_s`` counts from the first ``/robot/state`` message; afterwards
   :attr:`McapRecorder.done` is True and further messages are ignored.
+* Foxglove views (:mod:`teleopit_teleop.recording.foxglove`): each ``/events`` message is also written as
+  ``foxglove.Log`` on ``/log`` and each ``/robot/state`` as ``foxglove.FrameTransforms`` on ``/tf`` and a
+  ``foxglove.SceneUpdate`` stick figure on ``/scene``, with the same log time.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ from typing import Any, BinaryIO, Protocol, Self
 
 from mcap.writer import CompressionType, Writer
 
-from teleopit_teleop.recording.topics import ROBOT_STATE, TOPICS, TopicSpec
+from teleopit_teleop.recording.foxglove import FOXGLOVE_TOPICS, TF, FoxgloveViews
+from teleopit_teleop.recording.topics import EVENTS, ROBOT_STATE, TOPICS, TopicSpec
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +86,7 @@ class RecorderConfig:
         compression: ``"zstd"``, ``"lz4"`` or ``"none"``.
         duration_s: Stop after this long from the first ``/robot/state`` (``None``: never).
         fsync: ``fsync`` each closed chunk.
+        foxglove: Also write the Foxglove views ``/log``, ``/tf`` and ``/scene`` (where their topics are registered).
     """
 
     chunk_size_bytes: int = 512 * 1024
@@ -89,6 +94,7 @@ class RecorderConfig:
     compression: str = "zstd"
     duration_s: float | None = None
     fsync: bool = False
+    foxglove: bool = True
 
     def __post_init__(self) -> None:
         if self.chunk_size_bytes < 1:
@@ -107,7 +113,7 @@ class McapRecorder:
     Args:
         path: Output file.
         config: Settings.
-        topics: Topics to register (all of them by default).
+        topics: Topics to register (all of them, the Foxglove views included, by default).
         opener: Opens the output stream (default :class:`DirectFile`); tests inject
             faulty streams here.
 
@@ -125,7 +131,7 @@ class McapRecorder:
         self,
         path: str | Path,
         config: RecorderConfig | None = None,
-        topics: Sequence[TopicSpec] = TOPICS,
+        topics: Sequence[TopicSpec] = TOPICS + FOXGLOVE_TOPICS,
         opener: Callable[[str], _Stream | BinaryIO] | None = None,
     ) -> None:
         self.path = str(path)
@@ -149,6 +155,11 @@ class McapRecorder:
         self._channels: dict[str, int] = {}
         self._pending = 0
         self._chunk_opened = time.monotonic()
+        if not cfg.foxglove:
+            topics = [t for t in topics if t not in FOXGLOVE_TOPICS]
+        names = {t.topic for t in topics}
+        wants_views = cfg.foxglove and bool(names & {t.topic for t in FOXGLOVE_TOPICS})
+        self.views: FoxgloveViews | None = FoxgloveViews(transforms={ROBOT_STATE, TF} <= names) if wants_views else None
         self._guard(self._start, topics)
 
     @property
@@ -218,12 +229,40 @@ class McapRecorder:
                 data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode("utf-8")
             except (TypeError, ValueError):
                 return self._drop("bad_payload")
-        ok = self._guard(self._writer.add_message, channel, stamp, data, stamp, self.messages)
-        if not ok:
+        if not self._add(channel, stamp, data):
+            return False
+        if self.views is not None and topic in (EVENTS, ROBOT_STATE) and not self._add_views(topic, message, stamp):
+            return False
+        return self._maybe_close_chunk()
+
+    def _add(self, channel: int, stamp: int, data: bytes) -> bool:
+        if not self._guard(self._writer.add_message, channel, stamp, data, stamp, self.messages):
             return False
         self.messages += 1
         self._pending += len(data)
-        return self._maybe_close_chunk()
+        return True
+
+    def _add_views(self, topic: str, message: dict[str, Any] | bytes, stamp: int) -> bool:
+        """Write the Foxglove views of one message (see :mod:`teleopit_teleop.recording.foxglove`)."""
+        assert self.views is not None
+        try:
+            msg = json.loads(message) if isinstance(message, bytes) else message
+        except ValueError:
+            return True
+        if not isinstance(msg, dict):
+            return True
+        for view_topic, view in self.views.derive(topic, msg, stamp):
+            channel = self._channels.get(view_topic)
+            if channel is None:
+                continue
+            try:
+                data = json.dumps(view, separators=(",", ":"), allow_nan=False).encode("utf-8")
+            except (TypeError, ValueError):
+                self._drop("bad_view")
+                continue
+            if not self._add(channel, stamp, data):
+                return False
+        return True
 
     def _maybe_close_chunk(self, force: bool = False) -> bool:
         now = time.monotonic()

@@ -1,7 +1,8 @@
 """Recorded topics: names, JSON schemas and payload builders.
 
 All channels use ``message_encoding="json"`` with a ``jsonschema`` schema, which
-Foxglove displays directly. Sizes follow the configured hands: with the G1's 29 body
+Foxglove displays directly; the recorder adds Foxglove views of ``/events`` and ``/robot/state``
+(:mod:`teleopit_teleop.recording.foxglove`). Sizes follow the configured hands: with the G1's 29 body
 joints, two 6-DoF hands (12) and the 2-DoF neck, ``/robot/state.joint_pos`` has 43
 entries and ``/reference/action.action`` 50 (root position 3, root quaternion w,x,y,z 4,
 then the 43 joints).
@@ -23,6 +24,16 @@ CAMERA_NECK = "/camera/neck/compressed"
 EVENTS = "/events"
 
 _NUM_ARRAY = {"type": "array", "items": {"type": "number"}}
+_XYZ = {k: {"type": "number"} for k in "xyz"}
+_POSE = {
+    "type": "object",
+    "title": "foxglove.Pose",
+    "properties": {
+        "position": {"type": "object", "title": "foxglove.Vector3", "properties": _XYZ},
+        "orientation": {"type": "object", "title": "foxglove.Quaternion", "properties": {**_XYZ, "w": {"type": "number"}}},
+    },
+}
+_POSES = {"type": "array", "items": _POSE}
 
 
 @dataclass(frozen=True)
@@ -81,11 +92,27 @@ TOPICS: tuple[TopicSpec, ...] = (
         {
             "type": "object",
             "title": "teleopit.XRRaw",
-            "description": "The headset's Tracking object as received (Unity space, x,y,z,qx,qy,qz,qw).",
+            "description": "The headset's Tracking object as received, and its poses as numbers (both in Unity space: "
+            "x right, y up, z back).",
             "properties": {
                 "timestamp_ns": {"type": "integer"},
                 "source_timestamp_ns": {"type": "integer"},
-                "tracking": {"type": "object"},
+                "tracking": {
+                    "type": "object",
+                    "description": "The wire object (poses as 'x,y,z,qx,qy,qz,qw' strings); replays parse this.",
+                },
+                "poses_u": {
+                    "type": "object",
+                    "description": "The tracking's poses as numbers, sections the headset did not send absent.",
+                    "properties": {
+                        "head": _POSE,
+                        "body": {**_POSES, "description": "24 SMPL joints"},
+                        "left_hand": {**_POSES, "description": "26 OpenXR hand joints"},
+                        "right_hand": {**_POSES, "description": "26 OpenXR hand joints"},
+                        "left_controller": _POSE,
+                        "right_controller": _POSE,
+                    },
+                },
             },
             "required": ["timestamp_ns", "tracking"],
         },
@@ -154,9 +181,40 @@ def reference_action_msg(timestamp_ns: int, action: np.ndarray, fresh: bool = Tr
     return {"timestamp_ns": int(timestamp_ns), "action": _floats(action), "fresh": bool(fresh)}
 
 
+def _pose(p7: np.ndarray) -> dict[str, dict[str, float]]:
+    x, y, z, qx, qy, qz, qw = (float(v) for v in p7)
+    return {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
+
+
+def tracking_poses(tracking: dict[str, Any]) -> dict[str, Any] | None:
+    """The numeric ``poses_u`` of a wire Tracking object (``None`` if it does not parse)."""
+    from teleopit_teleop.bridge.tracking import TrackingError, parse_tracking
+
+    try:
+        t = parse_tracking(tracking)
+    except (TrackingError, ValueError, TypeError):
+        return None
+    out: dict[str, Any] = {}
+    if t.head_pose7_u is not None:
+        out["head"] = _pose(t.head_pose7_u)
+    if t.body_pose7_u is not None:
+        out["body"] = [_pose(p) for p in t.body_pose7_u]
+    for side, hand in (("left", t.left_hand), ("right", t.right_hand)):
+        if hand is not None:
+            out[f"{side}_hand"] = [_pose(p) for p in hand.joints_pose7_u]
+    for side, ctrl in (("left", t.left_controller), ("right", t.right_controller)):
+        if ctrl is not None:
+            out[f"{side}_controller"] = _pose(ctrl.pose7_u)
+    return out
+
+
 def xr_raw_msg(timestamp_ns: int, tracking: dict[str, Any], source_timestamp_ns: int = 0) -> dict[str, Any]:
-    """A ``/xr/raw`` message (``tracking`` as on the wire)."""
-    return {"timestamp_ns": int(timestamp_ns), "source_timestamp_ns": int(source_timestamp_ns), "tracking": tracking}
+    """A ``/xr/raw`` message: ``tracking`` as on the wire, plus its poses as numbers (``poses_u``)."""
+    msg = {"timestamp_ns": int(timestamp_ns), "source_timestamp_ns": int(source_timestamp_ns), "tracking": tracking}
+    poses = tracking_poses(tracking)
+    if poses is not None:
+        msg["poses_u"] = poses
+    return msg
 
 
 def compressed_image_msg(timestamp_ns: int, data: bytes, fmt: str = "jpeg", frame_id: str = "neck_camera") -> dict[str, Any]:

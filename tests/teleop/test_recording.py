@@ -42,8 +42,9 @@ def test_records_every_topic_with_json_schemas(tmp_path, short_session):
         rec.write(T.CAMERA_NECK, T.compressed_image_msg(t, b"\xff\xd8jpeg"), t)
         rec.write(T.EVENTS, T.event_msg(t, "mode", "STANDING"), t)
     msgs, summary = read_all(path)
-    assert [m[0] for m in msgs] == [T.ROBOT_STATE, T.REFERENCE_ACTION, T.XR_RAW, T.CAMERA_NECK, T.EVENTS]
-    assert len(msgs[0][1]["joint_pos"]) == 43 and len(msgs[1][1]["action"]) == 50
+    # The recorder adds its Foxglove views right after their source message (recording/foxglove.py).
+    assert [m[0] for m in msgs] == [T.ROBOT_STATE, "/tf", "/scene", T.REFERENCE_ACTION, T.XR_RAW, T.CAMERA_NECK, T.EVENTS, "/log"]
+    assert len(msgs[0][1]["joint_pos"]) == 43 and len(msgs[3][1]["action"]) == 50
     assert all(m[3].encoding == "jsonschema" for m in msgs)
     assert {c.message_encoding for c in summary.channels.values()} == {"json"}
     assert summary.statistics.chunk_count >= 1
@@ -100,8 +101,10 @@ class FullDisk:
 
 
 def test_enospc_stops_recording_while_caller_continues(tmp_path):
-    path = tmp_path / "full.mcap"
-    rec = McapRecorder(path, RecorderConfig(chunk_size_bytes=2000, compression="none"), opener=lambda p: FullDisk(p, 6000))
+    path = tmp_path / "full.mcap"  # no Foxglove views: their /tf + /scene (~9 kB a state) would fill this 12 kB disk at once
+    rec = McapRecorder(
+        path, RecorderConfig(chunk_size_bytes=2000, compression="none", foxglove=False), opener=lambda p: FullDisk(p, 12000)
+    )
     control_steps = 0
     results = []
     for k in range(500):  # the control loop keeps running whatever the recorder does
@@ -177,7 +180,7 @@ def test_repair_of_a_finished_file_keeps_everything(tmp_path):
         for k in range(100):
             rec.write(T.EVENTS, T.event_msg(k, "tick"), k)
     report = repair_mcap(path, tmp_path / "copy.mcap")
-    assert report.was_finished and report.messages_recovered == 100 and report.chunks_recovered > 1
+    assert report.was_finished and report.messages_recovered == 200 and report.chunks_recovered > 1  # + their /log lines
 
 
 def test_config_validates():
