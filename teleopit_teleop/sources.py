@@ -141,8 +141,8 @@ def bridge_stats(server: BridgeServer) -> dict[str, float]:
     """A bridge server's counters, flattened for reports: connections, refusals, tracking, absent
     sections and drops per kind, latency above the fastest message (:mod:`.bridge.clock`)."""
     st = server.stats()
-    out: dict[str, float] = dict(connections=st.connections, clients_replaced=st.clients_replaced, refused=st.refused,
-                                 auth_failed=st.auth_failed, timeouts=st.timeouts, tracking_ok=st.tracking_ok)  # fmt: skip
+    out: dict[str, float] = {"connections": st.connections, "clients_replaced": st.clients_replaced, "refused": st.refused,
+                             "auth_failed": st.auth_failed, "timeouts": st.timeouts, "tracking_ok": st.tracking_ok}  # fmt: skip
     out.update({f"absent_{k}": v for k, v in st.absent.items()})
     out.update({f"dropped_{k}": v for k, v in st.dropped.items()})
     out.update(st.latency_ms)

@@ -383,7 +383,7 @@ class BridgeServer:
             return
         try:
             self._on_event(BridgeEvent(kind, detail, time.monotonic_ns()))
-        except Exception as exc:  # a consumer bug must not kill the bridge
+        except Exception as exc:  # noqa: BLE001 - a consumer bug must not kill the bridge
             with self._stats_lock:
                 self._stats.drop("callback_error")
             if kind != "dropped":
@@ -592,7 +592,7 @@ class BridgeServer:
             if handler is not None:
                 try:
                     handler(call.value)
-                except Exception as exc:
+                except Exception as exc:  # noqa: BLE001 - a handler bug must not kill the bridge
                     self._count_drop("callback_error", f"{call.name} handler: {exc!r}")
 
     def _tracking(self, client: _Client, value: Any) -> None:
@@ -610,7 +610,7 @@ class BridgeServer:
         if self._on_tracking is not None:
             try:
                 self._on_tracking(tracking, recv_ns)
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a consumer bug must not kill the bridge
                 self._count_drop("callback_error", f"tracking callback: {exc!r}")
 
 

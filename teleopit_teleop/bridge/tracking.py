@@ -197,9 +197,9 @@ def _timestamp(data: dict[str, Any]) -> int:
     value = data.get("timeStampNs")
     if value is None:
         return 0
-    if isinstance(value, str) and len(value) <= 20 and value.strip().isdigit():
-        value = int(value)
-    elif isinstance(value, float) and math.isfinite(value) and 0 <= value < MAX_TIMESTAMP_NS:
+    if (isinstance(value, str) and len(value) <= 20 and value.strip().isdigit()) or (
+        isinstance(value, float) and math.isfinite(value) and 0 <= value < MAX_TIMESTAMP_NS
+    ):
         value = int(value)
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_TIMESTAMP_NS:
         shown = f"{len(str(value))}-digit integer" if isinstance(value, int) else repr(value)[:40]

@@ -89,9 +89,7 @@ def body(joints: Sequence[tuple[Vec, Vec]] | None) -> str:
     """``PicoTrackingCollector.AppendBody``: ``None`` is a body without signal."""
     if not joints:
         return ',"Body":{"joints":[],"len":0}'
-    items = ",".join(
-        f'{{"p":"{pose(p, q)}","t":{i},"va":"0,0,0,0,0,0","wva":"0,0,0,0,0,0"}}' for i, (p, q) in enumerate(joints)
-    )
+    items = ",".join(f'{{"p":"{pose(p, q)}","t":{i},"va":"0,0,0,0,0,0","wva":"0,0,0,0,0,0"}}' for i, (p, q) in enumerate(joints))
     return f',"Body":{{"joints":[{items}],"len":{len(joints)}}}'
 
 
@@ -105,7 +103,9 @@ def motion(trackers: Sequence[Vec] = ()) -> str:
 
 def message(*sections: str, stamp_ns: int, predict_us: int = 16000) -> str:
     """``PicoTrackingCollector.CollectJson``: the sections in the order given (the app's order)."""
-    return f'{{"predictTime":{predict_us},"appState":{{"focus":true}}' + "".join(sections) + f',"Input":0,"timeStampNs":{stamp_ns}}}'
+    return (
+        f'{{"predictTime":{predict_us},"appState":{{"focus":true}}' + "".join(sections) + f',"Input":0,"timeStampNs":{stamp_ns}}}'
+    )
 
 
 def payload(tracking_json: str, as_string: bool = False) -> bytes:

@@ -13,9 +13,9 @@ import socket
 import threading
 import time
 
+import app_shapes as app
 import numpy as np
 
-import app_shapes as app
 from teleopit_teleop.bridge.protocol import HEAD_TO_HOST, Command, pack
 from teleopit_teleop.bridge.server import BridgeConfig
 from teleopit_teleop.hands_driver import MockHandDriver

@@ -11,10 +11,10 @@ from __future__ import annotations
 import json
 import time
 
+import app_shapes as app
 import numpy as np
 import pytest
 
-import app_shapes as app
 from teleopit_teleop.bridge import functions as fn
 from teleopit_teleop.bridge.protocol import HEAD_TO_HOST, HOST_MAX_PAYLOAD, Command, pack
 from teleopit_teleop.bridge.server import BridgeConfig
@@ -27,10 +27,26 @@ MOCK = "Assets/Scripts/PicoBridge/Tracking/MockTrackingData.cs"
 
 STAMP = 5_123_456_789  # 5.1 s after the app started (realtimeSinceStartup), not a Unix time
 HEAD_P, HEAD_Q = (0.05, 1.62, -0.1), (0.0, 0.0998334, 0.0, 0.9950042)  # 11.5 deg about Unity +Y
-INPUTS_L = dict(axisX=-0.35, axisY=0.15, axisClick=True, grip=0.25, trigger=0.75, primaryButton=True,
-                secondaryButton=False, menuButton=False)  # fmt: skip
-INPUTS_R = dict(axisX=0.0, axisY=-1.0, axisClick=False, grip=1.0, trigger=0.0, primaryButton=False,
-                secondaryButton=True, menuButton=True)  # fmt: skip
+INPUTS_L = {
+    "axisX": -0.35,
+    "axisY": 0.15,
+    "axisClick": True,
+    "grip": 0.25,
+    "trigger": 0.75,
+    "primaryButton": True,
+    "secondaryButton": False,
+    "menuButton": False,
+}
+INPUTS_R = {
+    "axisX": 0.0,
+    "axisY": -1.0,
+    "axisClick": False,
+    "grip": 1.0,
+    "trigger": 0.0,
+    "primaryButton": False,
+    "secondaryButton": True,
+    "menuButton": True,
+}
 
 
 def hand_joints(side: float) -> list[tuple[tuple[float, float, float], tuple[float, float, float, float]]]:
@@ -64,15 +80,20 @@ CASES: dict[str, tuple[str, str, set[str], tuple[str, ...]]] = {
     ),
     "left_hand_out_of_view": (
         f"{COLLECTOR} AppendHand when GetJointLocations fails or isActive is 0",
-        app.message(app.head(HEAD_P, HEAD_Q), _ctrls(),
-                    app.hands(app.hand("leftHand", None), app.hand("rightHand", hand_joints(1.0))), stamp_ns=STAMP),  # fmt: skip
+        app.message(
+            app.head(HEAD_P, HEAD_Q),
+            _ctrls(),
+            app.hands(app.hand("leftHand", None), app.hand("rightHand", hand_joints(1.0))),
+            stamp_ns=STAMP,
+        ),
         {"head", "left_controller", "right_controller", "right_hand"},
         ("left_hand",),
     ),
     "both_hands_out_of_view": (
         f"{COLLECTOR} AppendHand, both hands untracked (controllers in hand)",
-        app.message(app.head(HEAD_P, HEAD_Q), _ctrls(), app.hands(app.hand("leftHand", None), app.hand("rightHand", None)),
-                    stamp_ns=STAMP),  # fmt: skip
+        app.message(
+            app.head(HEAD_P, HEAD_Q), _ctrls(), app.hands(app.hand("leftHand", None), app.hand("rightHand", None)), stamp_ns=STAMP
+        ),
         {"head", "left_controller", "right_controller"},
         ("left_hand", "right_hand"),
     ),
@@ -96,15 +117,20 @@ CASES: dict[str, tuple[str, str, set[str], tuple[str, ...]]] = {
     ),
     "body_with_signal": (
         f"{COLLECTOR} AppendBody with 24 role datas",
-        app.message(app.head(HEAD_P, HEAD_Q), _ctrls(), _both_hands(), app.body(body_joints()), app.motion(),
-                    stamp_ns=STAMP),  # fmt: skip
+        app.message(app.head(HEAD_P, HEAD_Q), _ctrls(), _both_hands(), app.body(body_joints()), app.motion(), stamp_ns=STAMP),
         {"head", "left_controller", "right_controller", "left_hand", "right_hand", "body"},
         (),
     ),
     "editor_mock": (
         f"{MOCK} GenerateJson: every family, Motion with 3 trackers",
-        app.message(app.head(HEAD_P, HEAD_Q, status=3), _ctrls(), _both_hands(), app.body(body_joints()),
-                    app.motion([(-0.45, 0.72, -0.62), (0.0, 0.8, -0.57), (0.45, 0.7, -0.62)]), stamp_ns=STAMP),  # fmt: skip
+        app.message(
+            app.head(HEAD_P, HEAD_Q, status=3),
+            _ctrls(),
+            _both_hands(),
+            app.body(body_joints()),
+            app.motion([(-0.45, 0.72, -0.62), (0.0, 0.8, -0.57), (0.45, 0.7, -0.62)]),
+            stamp_ns=STAMP,
+        ),
         {"head", "left_controller", "right_controller", "left_hand", "right_hand", "body"},
         (),
     ),

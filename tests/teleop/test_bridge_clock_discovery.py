@@ -150,15 +150,13 @@ def test_nothing_broadcasts_by_default():
 @pytest.mark.skipif(not shutil.which("unshare") or not shutil.which("ip"), reason="needs unshare and ip")
 def test_interfaces_of_a_network_namespace_are_listed_without_sending():
     """In a fresh network namespace, lo given a second (LAN-like) address: enumeration only, nothing is sent."""
+    root = str(Path(__file__).resolve().parents[2])
     script = (
-        "import sys; sys.path.insert(0, %r); "
+        f"import sys; sys.path.insert(0, {root!r}); "
         "from teleopit_teleop.bridge.discovery import broadcast_targets, ipv4_interfaces; "
         "print([(t.interface, t.address, t.broadcast) for t in broadcast_targets(ipv4_interfaces())])"
-    ) % (str(Path(__file__).resolve().parents[2]),)
-    cmd = (
-        "ip link set lo up && ip addr add 10.77.5.9/24 dev lo && "
-        f"{sys.executable} -c \"{script}\""
     )
+    cmd = f'ip link set lo up && ip addr add 10.77.5.9/24 dev lo && {sys.executable} -c "{script}"'
     res = subprocess.run(["unshare", "-rn", "sh", "-c", cmd], capture_output=True, text=True, timeout=60, check=False)
     if res.returncode != 0 and any(w in res.stderr for w in ("Operation not", "unshare", "RTNETLINK", "not supported")):
         pytest.skip(f"no user/network namespaces here: {res.stderr.strip()[:120]}")

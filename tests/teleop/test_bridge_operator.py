@@ -9,10 +9,10 @@ import socket
 import threading
 import time
 
+import app_shapes as app
 import numpy as np
 import pytest
 
-import app_shapes as app
 from teleopit_teleop.bridge import functions as fn
 from teleopit_teleop.bridge.client import ClientConfig, HeadsetClient
 from teleopit_teleop.bridge.droplog import DropLog
@@ -244,8 +244,13 @@ def test_validator_bounds():
         "far_from_calibration": app.message(app.head((0.0, 1.6, 4.0)), stamp_ns=1),
         "body_span": _tracking_json(pelvis_m=-1.5),
         "bad_quat_norm": app.message(app.head((0.0, 1.6, 0.0), (0.0, 0.0, 0.0, 2.0)), stamp_ns=1),
-        "hand_span": app.message(app.hands(app.hand("leftHand", [((0, 1, 0), (0, 0, 0, 1))] * 25 + [((0, 1.5, 0), (0, 0, 0, 1))]),
-                                           app.hand("rightHand", None)), stamp_ns=1),  # fmt: skip
+        "hand_span": app.message(
+            app.hands(
+                app.hand("leftHand", [((0, 1, 0), (0, 0, 0, 1))] * 25 + [((0, 1.5, 0), (0, 0, 0, 1))]),
+                app.hand("rightHand", None),
+            ),
+            stamp_ns=1,
+        ),
     }
     for reason, text in cases.items():
         with pytest.raises(TrackingError) as info:

@@ -20,10 +20,10 @@ import socket
 import threading
 import time
 
+import app_shapes as app
 import numpy as np
 import pytest
 
-import app_shapes as app
 from teleopit_teleop.bridge.protocol import HEAD_TO_HEADSET, HEAD_TO_HOST, Command, FrameDecoder, pack
 from teleopit_teleop.bridge.server import BridgeConfig, BridgeServer
 from teleopit_teleop.video import aiortc_available
@@ -139,7 +139,7 @@ class AppCameraReceiver:
                     while True:
                         try:
                             frame = await track.recv()
-                        except Exception:
+                        except Exception:  # noqa: BLE001 - the track ended (MediaStreamError) or the peer closed
                             return
                         self.frames.append(frame.to_ndarray(format="rgb24"))
 
@@ -148,8 +148,9 @@ class AppCameraReceiver:
             await pc.setRemoteDescription(RTCSessionDescription(sdp=sdp, type="offer"))
             await pc.setLocalDescription(await pc.createAnswer())
             local = pc.localDescription.sdp
-            no_candidates = "\r\n".join(ln for ln in local.split("\r\n") if not ln.startswith("a=candidate:")
-                                        and not ln.startswith("a=end-of-candidates"))  # fmt: skip
+            no_candidates = "\r\n".join(
+                ln for ln in local.split("\r\n") if not ln.startswith("a=candidate:") and not ln.startswith("a=end-of-candidates")
+            )
             self.send_function("WebRtcAnswer", json.dumps({"type": "answer", "sdp": no_candidates}))
             index, mid = -1, None
             for line in local.split("\r\n"):  # OnIceCandidate, one function each
@@ -158,8 +159,10 @@ class AppCameraReceiver:
                 elif line.startswith("a=mid:"):
                     mid = line[6:]
                 elif line.startswith("a=candidate:"):
-                    self.send_function("WebRtcIceCandidate", "{" + f'"candidate":{json.dumps(line[2:])},'
-                                       f'"sdpMid":{json.dumps(mid)},"sdpMLineIndex":{index}' + "}")  # fmt: skip
+                    self.send_function(
+                        "WebRtcIceCandidate",
+                        "{" + f'"candidate":{json.dumps(line[2:])},"sdpMid":{json.dumps(mid)},"sdpMLineIndex":{index}' + "}",
+                    )
         except Exception as exc:  # noqa: BLE001 - reported by the test
             self.errors.append(repr(exc))
 
