@@ -38,15 +38,19 @@ WORLD_FRAME = "world"
 CAMERA_FRAME = "neck_camera"
 
 LOG_LEVELS = {"DEBUG": 1, "INFO": 2, "WARNING": 3, "ERROR": 4, "FATAL": 5}
-#: Event kinds shown above INFO in the Log panel (the rest are INFO).
+#: Event kinds shown above INFO in the Log panel (the rest are INFO; a mode change into DAMPING and a stale
+#: reference are WARNINGs too).
 EVENT_LEVELS: dict[str, str] = {
-    "stale": "WARNING",
     "worker_restarted": "WARNING",
-    "fall": "WARNING",
-    "damping": "WARNING",
+    "warm_up_timeout": "WARNING",
+    "mode_refused": "WARNING",
+    "hands_unavailable": "WARNING",
+    "source_stop_failed": "WARNING",
+    "failure_hook_error": "WARNING",
+    "worker_failed": "ERROR",
+    "worker_given_up": "ERROR",
     "recording_failed": "ERROR",
     "critical_failure": "ERROR",
-    "worker_failed": "ERROR",
 }
 
 _TIME = {
@@ -183,6 +187,8 @@ def stamp(timestamp_ns: int) -> dict[str, int]:
 def log_msg(timestamp_ns: int, kind: str, detail: str = "") -> dict[str, Any]:
     """A ``foxglove.Log`` line for one runtime event (level from :data:`EVENT_LEVELS`, else INFO)."""
     level = EVENT_LEVELS.get(kind, "INFO")
+    if (kind == "mode" and detail.split(" (")[0].endswith("DAMPING")) or (kind == "reference" and detail == "stale"):
+        level = "WARNING"
     return {"timestamp": stamp(timestamp_ns), "level": LOG_LEVELS[level], "message": f"{kind}: {detail}" if detail else kind,
             "name": "teleopit", "file": "", "line": 0}  # fmt: skip
 

@@ -67,9 +67,8 @@ def foxglove_view(tmp_path_factory, short_session):
             if k % 3 == 0:
                 rec.write(T.CAMERA_NECK, T.compressed_image_msg(t, buf.getvalue()), t)
             if k in (2, 20):
-                rec.write(
-                    T.EVENTS, T.event_msg(t, "mode" if k == 2 else "stale", "STANDING -> MOCAP" if k == 2 else "reference"), t
-                )
+                detail = "STANDING -> MOCAP" if k == 2 else "MOCAP -> DAMPING (fall)"
+                rec.write(T.EVENTS, T.event_msg(t, "mode", detail), t)
     proc = subprocess.run([*cmd, str(path)], check=False, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout), states
@@ -88,6 +87,7 @@ def test_image_log_transform_and_scene_channels_have_valid_messages(foxglove_vie
     assert out["imageBytes"] > 100
     assert out["firstLog"]["message"] == "mode: STANDING -> MOCAP" and out["firstLog"]["level"] == 2  # INFO
     assert out["firstLog"]["timestamp"] == {"sec": 1, "nsec": 2 * TICK_NS}
+    assert out["lastLog"]["message"] == "mode: MOCAP -> DAMPING (fall)" and out["lastLog"]["level"] == 3  # WARNING
 
 
 def test_transform_tree_places_the_links_as_mujoco_does(foxglove_view):

@@ -105,6 +105,7 @@ const out = {
   tfReachesWorld: reachesWorld,
   tfWorldPositions: worldPositions,
   firstLog: first["/log"] ?? null,
+  lastLog: last["/log"] ?? null,
   firstTfTranslation: first["/tf"]?.transforms?.[0]?.translation ?? null,
   lastTfTranslation: last["/tf"]?.transforms?.[0]?.translation ?? null,
   sceneSpheres: last["/scene"]?.entities?.[0]?.spheres?.length ?? 0,
