@@ -13,6 +13,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "bench hands": ("teleopit_envs.hands.cli", "bench_hands_main", "hand retargeting comparison on a recording"),
     "hands from-video": ("teleopit_envs.hands.cli", "from_video_main", "MediaPipe Hands on a video -> keypoint recording (.npz)"),
     "train": ("teleopit_agents.train", "main", "train a tracker (TorchRL PPO, or --algo sb3-ppo)"),
+    "burst pack": ("teleopit_agents.burst", "main", "pack a checkpoint, the train split and wheels for a GPU burst (.burst/)"),
     "export": ("teleopit_agents.export", "main", "export a checkpoint to TorchScript / torch.export / ONNX"),
     "play": ("teleopit_agents.play", "main", "a policy tracking a clip, to an MP4"),
     "view": ("teleopit.view", "main", "a task (and a policy) in dm_control's interactive viewer; needs a display"),

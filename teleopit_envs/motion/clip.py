@@ -94,8 +94,8 @@ class MotionClip:
         return h.hexdigest()
 
 
-def save_clip(clip: MotionClip, path: str | Path) -> Path:
-    """Write ``clip`` in the project's clip format (``.npz``)."""
+def save_clip(clip: MotionClip, path: str | Path, dtype: type = np.float64) -> Path:
+    """Write ``clip`` in the project's clip format (``.npz``); ``dtype=np.float32`` halves the file (read back as float64)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
@@ -104,9 +104,9 @@ def save_clip(clip: MotionClip, path: str | Path) -> Path:
             format=np.array(CLIP_FORMAT),
             version=np.array(CLIP_VERSION),
             fps=np.array(float(clip.fps)),
-            root_pos=np.asarray(clip.root_pos, dtype=np.float64),
-            root_quat_wxyz=np.asarray(clip.root_quat_wxyz, dtype=np.float64),
-            joint_pos=np.asarray(clip.joint_pos, dtype=np.float64),
+            root_pos=np.asarray(clip.root_pos, dtype=dtype),
+            root_quat_wxyz=np.asarray(clip.root_quat_wxyz, dtype=dtype),
+            joint_pos=np.asarray(clip.joint_pos, dtype=dtype),
             joint_names=np.array(clip.joint_names),
             name=np.array(clip.name),
             source=np.array(clip.source),
