@@ -79,8 +79,8 @@ class BridgeConfig:
         discovery: Broadcast ``TCPIP`` discovery datagrams (needs a non-loopback host).
         discovery_port: UDP port of the broadcast.
         discovery_period_s: Seconds between broadcasts.
-        advertise_ip: Only advertise this address (on the interface that has it); default: every
-            interface's own address (:mod:`.discovery`).
+        advertise_ip: Only advertise this address (on the interface that has it); default: the listen
+            address, or with ``0.0.0.0`` every interface's own address (:mod:`.discovery`).
         poll_s: Socket timeout used to notice ``stop()`` and timeouts.
         takeover: A second connection replaces the operator (else it is refused).
         token: Shared token the ``CONNECT`` payload must carry as ``token=<TOKEN>`` (``None``: off).
@@ -261,9 +261,13 @@ class BridgeServer:
         if cfg.discovery:
             from teleopit_teleop.bridge.discovery import DiscoveryBroadcaster
 
-            self._discovery = DiscoveryBroadcaster.for_bridge(
-                self.address[1], cfg.discovery_port, cfg.discovery_period_s, cfg.advertise_ip
-            )
+            # listening on one address: announce that one only (a headset elsewhere could not connect)
+            only = cfg.advertise_ip or (None if cfg.host in ("", "0.0.0.0") else cfg.host)
+            try:
+                self._discovery = DiscoveryBroadcaster.for_bridge(self.address[1], cfg.discovery_port, cfg.discovery_period_s, only)
+            except ValueError:
+                self.stop()
+                raise
             self._discovery.start()
         return self.address
 
