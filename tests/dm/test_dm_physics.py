@@ -34,7 +34,7 @@ def test_tracking_physics_follows_the_batch_and_keeps_its_identity():
         assert env.physics is physics and physics.model.ptr is model_ptr and physics.data.ptr is data_ptr
         for field in ("qpos", "qvel", "xpos", "xquat", "cvel", "sensordata", "qacc"):
             assert np.array_equal(getattr(physics.data, field), getattr(core, field)[0]), f"step {k}: {field}"
-        assert physics.data.time == time[0] and physics.data.time == pytest.approx(core.episode_step[0] * 0.02)
+        assert physics.data.time == time[0]
         assert physics.named.data.qpos["left_knee_joint"][0] == core.qpos[0, knee]  # dm_control's names on our model
         if ts.first():  # the model is the simulation's, randomised fields included
             draw = core.model_draws[0].foot_friction

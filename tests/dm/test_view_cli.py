@@ -38,7 +38,8 @@ def test_refusals_exit_2_with_one_line_saying_why(monkeypatch, capsys, tmp_path)
 
 
 def test_a_display_that_does_not_answer_exits_2():
-    env = {**os.environ, "DISPLAY": ":4242", "MUJOCO_GL": "egl"}  # no X server there
+    env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
+    env.update(DISPLAY=":4242", MUJOCO_GL="egl")  # no X server there
     out = subprocess.run([sys.executable, "-m", "teleopit.cli", "view", "--task", "g1track"], env=env, cwd=REPO,
                          capture_output=True, text=True, timeout=120, check=False)  # fmt: skip
     assert out.returncode == 2, out.stderr
@@ -86,7 +87,8 @@ def test_view_runs_the_policy_in_dm_controls_viewer_on_a_virtual_display(tmp_pat
         while not (screen.exists() and os.path.exists(f"/tmp/.X11-unix/X{n}")) and time.monotonic() - t0 < 20:
             time.sleep(0.05)
         # MUJOCO_GL=egl as the project exports it: the command must switch to GLFW itself
-        env = {**os.environ, "DISPLAY": f":{n}", "MUJOCO_GL": "egl", "PYOPENGL_PLATFORM": "egl"}
+        env = {k: v for k, v in os.environ.items() if k != "WAYLAND_DISPLAY"}
+        env.update(DISPLAY=f":{n}", MUJOCO_GL="egl", PYOPENGL_PLATFORM="egl")
         cmd = [sys.executable, "-m", "teleopit.cli", "view", "--task", "g1track", "--policy", str(POLICY), "--steps", "60"]
         view = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         frames = []
