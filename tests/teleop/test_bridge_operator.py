@@ -335,3 +335,22 @@ def test_droplog_one_line_per_reason_per_period():
     log.drop("other", "x")
     assert len(lines) == 2 + 1  # t = 0 and t = 1.0 (then pending until the next line), and the other reason
     assert lines[0].startswith("dropped 1 frame(s) (bad_pose)") and "dropped 50 frame(s)" in lines[1]
+
+
+def test_xr_send_with_the_token_reaches_a_tokened_bridge(bridge_token_server, capsys):
+    from teleopit_teleop.cli import xr_send_main
+
+    b = bridge_token_server
+    host, port = b.server.address
+    code = xr_send_main(["builtin", "--host", host, "--port", str(port), "--duration", "0.2", "--token", "s3cret"])
+    assert code == 0, capsys.readouterr().err
+    assert wait_for(lambda: len(b.tracking) >= 10)
+    assert b.server.stats().auth_failed == 0
+
+
+@pytest.fixture()
+def bridge_token_server():
+    b = Bridge(token="s3cret")
+    b.server.start()
+    yield b
+    b.server.stop()
