@@ -4,8 +4,9 @@ The viewer (``dm_control.viewer``) needs a display: without one the command exit
 with GLFW, so ``MUJOCO_GL`` is set to ``glfw`` for this process whatever the shell exported (the project's
 ``MUJOCO_GL=egl`` is for offscreen rendering). Without ``--policy`` the action is the middle of the action
 range (for the G1: PD targets at the default pose). The viewer starts running (Space pauses) and stops at the
-end of an episode (Backspace starts the next); ``--steps N`` closes it after N steps or at the end of the first episode. The line printed at
-the end gives the steps, episodes and the return (``repr``, so a headless rollout can be compared exactly).
+end of an episode (Backspace starts the next); ``--steps N`` closes it after N steps or at the end of the first
+episode. The line printed at the end gives the steps, episodes and the return (``repr``, so that a headless
+rollout can be compared exactly).
 """
 
 from __future__ import annotations
