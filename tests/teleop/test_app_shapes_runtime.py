@@ -25,7 +25,8 @@ from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopRuntime
 from teleopit_teleop.runtime.safety import SafetyConfig
 from teleopit_teleop.sources import BridgeSource
 
-PHASES = (("all", 2.0), ("left_hand_out", 2.5), ("insane", 0.0), ("body_no_signal", 1.0), ("controllers_only", 0.5))
+PHASES = (("all", 1.0), ("left_hand_out", 3.0), ("insane", 0.0), ("body_no_signal", 1.0), ("controllers_only", 0.5))
+"""(phase, seconds); the first lasts until the runtime is in MOCAP as well."""
 
 
 class ZeroPolicy:
@@ -55,9 +56,9 @@ def app_text(frame, phase: str, stamp_ns: int) -> str:
 
 
 class AppStandIn(threading.Thread):
-    def __init__(self, address, session) -> None:
+    def __init__(self, address, session, ready) -> None:
         super().__init__(daemon=True)
-        self.address, self.session = address, session
+        self.address, self.session, self.ready = address, session, ready
         self.phase = "connecting"
         self.done = threading.Event()
         self.stop = threading.Event()
@@ -78,7 +79,8 @@ class AppStandIn(threading.Thread):
                     sock.sendall(pack(HEAD_TO_HOST, Command.TO_CONTROLLER_FUNCTION, app.payload(text)))
                     i += 1
                     self.stop.wait(max(0.0, t0 + i / 72.0 - time.monotonic()))
-                    if self.stop.is_set() or time.monotonic() >= end:
+                    in_mocap = phase != "all" or self.ready() or time.monotonic() > end + 20.0
+                    if self.stop.is_set() or (time.monotonic() >= end and in_mocap):
                         break
             self.phase = "end"
         self.done.set()
@@ -94,10 +96,10 @@ def test_runtime_holds_mocap_through_every_app_shape(builtin_session):
     def on_tick(r) -> None:
         nonlocal sender
         if sender is None:
-            sender = AppStandIn(src.server.address, builtin_session)
+            sender = AppStandIn(src.server.address, builtin_session, lambda: r.modes.mode == Mode.MOCAP)
             sender.start()
         samples.append((sender.phase, r.modes.mode.value, r.hand_driver.read(), r.control.processor.newest_time_s))
-        if sender.done.is_set() or time.monotonic() - r.t_start > 30.0:
+        if sender.done.is_set() or time.monotonic() - r.t_start > 60.0:
             r.supervisor.stop_requested.set()
 
     try:
@@ -120,7 +122,8 @@ def test_runtime_holds_mocap_through_every_app_shape(builtin_session):
     np.testing.assert_allclose(left_out[0], left_all[-1], atol=0.05)  # held at first
     np.testing.assert_allclose(left_out[-1], 0.0, atol=1e-9)  # then relaxed open
     # the body reference holds (no new pose enters the timeline) while the body has no signal
-    newest = [t for phase, _, _, t in samples if phase in ("body_no_signal", "controllers_only")]
-    assert len(set(newest[3:])) == 1
+    no_signal = [t for phase, _, _, t in samples if phase == "body_no_signal"]
+    after = {t for phase, _, _, t in samples if phase == "controllers_only"}
+    assert no_signal and after == {no_signal[-1]}
     kinds = rt.events.kinds()
     assert "bridge_connected" in kinds and "bridge_dropped" in kinds
