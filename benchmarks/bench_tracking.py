@@ -413,7 +413,7 @@ def published_subset(name: str) -> str | None:
     return None
 
 
-def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "ours: LAFAN1 / PICO clips unless stated",
+def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "our LAFAN1 / PICO clips unless stated",
                    published: dict | None = None, data_names: dict[str, str] | None = None) -> str:
     """The paper's layout: subsets side by side (SR, MPJPE, root pos / ori / vel, survival), published rows
     (``paper_tables.json``, on the authors' data) quoted first, ours labelled "measured here" with the data named."""
@@ -452,7 +452,8 @@ def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "ours: 
                 f"BONES-SEED mocap windows, {published['windows'].get('pico')} PICO windows; their simulator, Teleopit's "
                 f"termination rules); a subset of ours is set beside the published subset its name starts with. "
                 f"Measured here: {data_note}. Errors over successful windows only, as in the paper.")
-    data_lines = [f"- {s}: {data_names[s]}" for s in names if s in data_names]
+    data_lines = [f"- {s}: {data_names[s]}" + (f" (split {s})" if str(data_names[s]).endswith(".toml") else "")
+                  for s in names if s in data_names]
     out = ["# Tracking benchmark", "", note,
            f"Subsets with fewer than {MIN_WINDOWS_TO_COMPARE} windows are marked as too small to compare.", ""]
     if data_lines:
@@ -625,6 +626,25 @@ def gap_markdown(default: dict, with_hands: dict, gap: dict) -> list[str]:
     return lines
 
 
+def combine(folder: Path) -> Path:
+    """One ``table.md`` in ``folder`` from the ``results.json`` of each of its sub-folders (one benchmark run per
+    subset, e.g. ``assets/results/tracking_anchors/{mocap,pico,pico_walks}``), subsets in folder-name order."""
+    table: dict = {}
+    names: dict = {}
+    for path in sorted(Path(folder).glob("*/results.json")):
+        doc = json.loads(path.read_text())
+        for subset, entries in doc["subsets"].items():
+            if subset in table:
+                raise ValueError(f"{path}: subset {subset!r} also in another run under {folder}")
+            table[subset] = entries
+            names[subset] = doc.get("config", {}).get("subsets", {}).get(subset, path.parent.name)
+    if not table:
+        raise FileNotFoundError(f"--combine {folder}: no */results.json under it")
+    out = Path(folder) / "table.md"
+    out.write_text(table_markdown(table, published=load_published(), data_names=names))
+    return out
+
+
 def parse_subsets(motions: list[str] | None, names: list[str] | None) -> list[Subset]:
     """Pair ``--motions`` with ``--subset`` by order; none of either = the default spec's mocap and pico."""
     motions, names = motions or [], names or []
@@ -654,6 +674,8 @@ def build_parser(prog: str = "teleopit bench tracking") -> argparse.ArgumentPars
     p.add_argument("--video-windows", type=int, default=2)
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--combine", type=Path, default=None, metavar="DIR",
+                   help="write DIR/table.md from DIR/*/results.json (runs of one subset each) and exit")
     return p
 
 
@@ -666,6 +688,13 @@ def main(argv: list[str] | None = None) -> int:
     from benchmarks.machine import machine_record, snapshot
 
     args = build_parser().parse_args(argv)
+    if args.combine is not None:
+        try:
+            print(f"wrote {combine(args.combine)}")
+            return 0
+        except (ValueError, FileNotFoundError) as e:
+            print(f"teleopit bench tracking: {e}", file=sys.stderr)
+            return 2
     try:
         subsets = parse_subsets(args.motions, args.subset)
         cfg = cfg_from_args(args)
