@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import json
 
-import av
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from lerobot_sessions import write_session
 
 from teleopit_teleop.lerobot_export import ExportError, export_lerobot, main, state_names
+
+av = pytest.importorskip("av", reason="the export writes its video with PyAV (installed with the [teleop] extra, by aiortc)")
 
 STATS = {"min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"}
 
