@@ -20,11 +20,13 @@ class DropLog:
         period_s: At most one line per reason per this many seconds.
         on_report: Also called with ``(reason, line)`` for each line (e.g. an ``/events`` entry).
         clock: Seconds, monotonic (tests pass their own).
+        verb, noun: Wording of the lines (``"dropped 3 frame(s) (reason): detail"``).
     """
 
     def __init__(self, logger: logging.Logger, period_s: float = 1.0,
                  on_report: Callable[[str, str], None] | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:  # fmt: skip
+                 clock: Callable[[], float] = time.monotonic, verb: str = "dropped", noun: str = "frame(s)") -> None:  # fmt: skip
+        self._verb, self._noun = verb, noun
         self._log = logger
         self._period_s = period_s
         self._on_report = on_report
@@ -44,7 +46,7 @@ class DropLog:
         self._pending[reason] = 0
         self._last[reason] = now
         since = "" if last is None else f" in the last {now - last:.1f} s"
-        line = f"dropped {n} frame(s) ({reason}){since}: {detail[:200]}"
+        line = f"{self._verb} {n} {self._noun} ({reason}){since}: {detail[:200]}"
         self._log.warning("bridge: %s", line)
         self.lines += 1
         if self._on_report is not None:

@@ -18,7 +18,8 @@
   functions go to handlers registered with :meth:`BridgeServer.on_function` (WebRTC signalling),
   camera start/stop, version and connect become events.
 * Malformed or implausible input is dropped and counted per reason in :class:`BridgeStats`, with
-  at most one log line per reason per second (:mod:`.droplog`), each also an ``dropped`` event;
+  at most one log line per reason per second (:mod:`.droplog`), each also a ``dropped`` event
+  (refused connections likewise: one ``refused`` / ``auth_failed`` line and event per second);
   a failing callback is counted too. Nothing a client sends can stop the server, and a length
   field above ``max_payload`` (64 KiB) is refused from the frame header.
 
@@ -235,6 +236,7 @@ class BridgeServer:
         self.validator = TrackingValidator(self.config.plausibility)
         self.clock = HeadsetClock()
         self.drops = DropLog(log, on_report=lambda reason, line: self._event("dropped", line))
+        self.refusals = DropLog(log, on_report=lambda reason, line: self._event(reason, line), verb="closed", noun="connection(s)")
         self.camera_requested = False
 
     # lifecycle ---------------------------------------------------------------
@@ -441,10 +443,9 @@ class BridgeServer:
         self._event(kind, detail or client.name())
 
     def _refuse(self, client: _Client, why: str, kind: str = "refused") -> None:
+        """Close a connection that may not be the operator: counted, one log line and event per kind per second."""
         self._count("auth_failed" if kind == "auth_failed" else "refused")
-        line = f"{client.name()}: {why}"
-        log.warning("bridge: %s %s", kind, line)
-        self._event(kind, line)
+        self.refusals.drop(kind, f"{client.name()}: {why}")
         client.closed.set()
         _close(client.sock)
 

@@ -113,6 +113,22 @@ def test_second_headset_is_refused_logged_and_the_first_keeps_the_bridge(bridge,
         second.close()
 
 
+def test_a_flood_of_connections_is_refused_with_few_lines(bridge, caplog):
+    caplog.set_level(logging.WARNING, "teleopit_teleop.bridge.server")
+    first = bridge.client("OPERATOR")
+    assert wait_for(lambda: bridge.server.client_serial == "OPERATOR")
+    others = [bridge.client(f"FLOOD{i}") for i in range(20)]
+    try:
+        assert wait_for(lambda: bridge.server.stats().refused == 20)
+        lines = [r for r in caplog.records if "(refused)" in r.getMessage()]
+        assert 1 <= len(lines) <= 4 and 1 <= bridge.kinds().count("refused") <= 4  # about one a second
+        assert _heartbeat_echoed(first)
+    finally:
+        for c in others:
+            c.close()
+        first.close()
+
+
 def test_a_refused_headset_sends_nothing_through(bridge):
     first = bridge.client("OPERATOR")
     assert wait_for(lambda: bridge.server.client_serial == "OPERATOR")
@@ -171,8 +187,8 @@ def test_token_needed_in_connect_when_configured(bridge):
     wrong = bridge.client("WRONG", token="guess")
     none = bridge.client("NONE")
     try:
-        assert wait_for(lambda: bridge.kinds().count("auth_failed") == 2)
-        assert not bridge.server.connected and bridge.server.stats().auth_failed == 2
+        assert wait_for(lambda: bridge.server.stats().auth_failed == 2)
+        assert "auth_failed" in bridge.kinds() and not bridge.server.connected  # the event: once per second
         assert _link_closed(wrong) and _link_closed(none)
     finally:
         wrong.close()
