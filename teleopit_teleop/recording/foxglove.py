@@ -23,11 +23,14 @@ from __future__ import annotations
 
 import functools
 import logging
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from teleopit_teleop.recording.topics import EVENTS, ROBOT_STATE, TopicSpec
+
+if TYPE_CHECKING:
+    import mujoco
 
 log = logging.getLogger(__name__)
 
@@ -232,7 +235,7 @@ class G1Kinematics:
         from teleopit_envs.robots import g1_constants as g1
         from teleopit_envs.robots.g1_teleop import NECK_CAMERA, NECK_JOINTS
 
-        self.model = _teleop_g1_model()
+        self.model = kinematic_model()
         self.data = mujoco.MjData(self.model)
         self._mj = mujoco
         m = self.model
@@ -284,7 +287,8 @@ class G1Kinematics:
 
 
 @functools.cache
-def _teleop_g1_model():
+def kinematic_model() -> mujoco.MjModel:
+    """The teleop G1 without hands, with the neck mount and camera (compiled once per process)."""
     from teleopit_envs.robots.g1_teleop import build_teleop_spec
 
     spec, _ = build_teleop_spec(None, neck=True)

@@ -23,7 +23,7 @@ from PIL import Image
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_teleop.bridge.tracking import encode_tracking
 from teleopit_teleop.recording import topics as T
-from teleopit_teleop.recording.foxglove import CAMERA_FRAME, FOXGLOVE_TOPICS, _teleop_g1_model
+from teleopit_teleop.recording.foxglove import CAMERA_FRAME, FOXGLOVE_TOPICS, kinematic_model
 from teleopit_teleop.recording.mcap_writer import McapRecorder
 
 READER_DIR = Path(__file__).with_name("foxglove_reader")
@@ -97,7 +97,7 @@ def test_transform_tree_places_the_links_as_mujoco_does(foxglove_view):
     assert out["tfParents"]["pelvis"] == "world" and out["tfParents"]["left_knee_link"] == "left_hip_roll_link"
     assert out["firstTfTranslation"] != out["lastTfTranslation"]  # the robot moves
     # Composed in Node along the tree, the last /tf matches MuJoCo's full forward pass of the last state.
-    m = _teleop_g1_model()
+    m = kinematic_model()
     d = mujoco.MjData(m)
     s = states[-1]
     root = m.jnt_qposadr[m.body("pelvis").jntadr[0]]
@@ -110,8 +110,15 @@ def test_transform_tree_places_the_links_as_mujoco_does(foxglove_view):
     for name in g1.TRACKED_BODIES:
         p = out["tfWorldPositions"][name]
         np.testing.assert_allclose([p["x"], p["y"], p["z"]], d.xpos[m.body(name).id], atol=1e-5, err_msg=name)
+    cam = m.camera(CAMERA_FRAME).id
     p = out["tfWorldPositions"][CAMERA_FRAME]
-    np.testing.assert_allclose([p["x"], p["y"], p["z"]], d.cam_xpos[m.camera(CAMERA_FRAME).id], atol=1e-5)
+    np.testing.assert_allclose([p["x"], p["y"], p["z"]], d.cam_xpos[cam], atol=1e-5)
+    # Optical convention: the frame's +z is where the camera looks (MuJoCo's -z), its +y is down (MuJoCo's -y).
+    r = out["tfWorldRotations"][CAMERA_FRAME]
+    rot = np.empty(9)
+    mujoco.mju_quat2Mat(rot, np.array([r["w"], r["x"], r["y"], r["z"]]))
+    np.testing.assert_allclose(rot.reshape(3, 3)[:, 2], -d.cam_xmat[cam].reshape(3, 3)[:, 2], atol=1e-5)
+    np.testing.assert_allclose(rot.reshape(3, 3)[:, 1], -d.cam_xmat[cam].reshape(3, 3)[:, 1], atol=1e-5)
     assert out["sceneSpheres"] == len(frames) and out["sceneLinePoints"] == 2 * (len(frames) - 1)
 
 

@@ -92,7 +92,12 @@ const worldPose = (frame) => {
   return { p: { x: parent.p.x + r.x, y: parent.p.y + r.y, z: parent.p.z + r.z }, q: mul(parent.q, t.rotation) };
 };
 const worldPositions = {};
-for (const frame of Object.keys(byChild)) worldPositions[frame] = worldPose(frame).p;
+const worldRotations = {};
+for (const frame of Object.keys(byChild)) {
+  const pose = worldPose(frame);
+  worldPositions[frame] = pose.p;
+  worldRotations[frame] = pose.q;
+}
 
 const xr = first["/xr/raw"];
 const body0 = xr?.poses_u?.body?.[0];
@@ -104,6 +109,7 @@ const out = {
   tfParents: parents,
   tfReachesWorld: reachesWorld,
   tfWorldPositions: worldPositions,
+  tfWorldRotations: worldRotations,
   firstLog: first["/log"] ?? null,
   lastLog: last["/log"] ?? null,
   firstTfTranslation: first["/tf"]?.transforms?.[0]?.translation ?? null,
