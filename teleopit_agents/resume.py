@@ -47,8 +47,13 @@ def _flat(d: dict, prefix: str = "") -> dict[str, Any]:
 
 
 def config_changes(saved: dict, cfg: TrainCfg) -> list[tuple[str, Any, Any]]:
-    """``(field, saved value, new value)`` for every field the resumed run changes (dotted names)."""
-    old, new = _flat(saved), _flat(dataclasses.asdict(cfg))
+    """``(field, saved value, new value)`` for every field the resumed run changes (dotted names).
+
+    A field the saved configuration lacks (a checkpoint older than the field) takes its default, as
+    ``cfg_from_dict`` does when it rebuilds that configuration.
+    """
+    new = _flat(dataclasses.asdict(cfg))
+    old = {**_flat(dataclasses.asdict(TrainCfg())), **_flat(saved)}
     norm = lambda v: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, tuple) else v
     return [(k, old.get(k), new[k]) for k in sorted(new)
             if k not in IGNORED_FIELDS and norm(old.get(k)) != norm(new[k])]

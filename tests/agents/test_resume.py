@@ -66,3 +66,10 @@ def test_wall_time_limit_stops_with_a_checkpoint(tmp_path):
     row = ppo.train(cfg, max_iterations=50, progress=False, max_wall_s=1e-3)
     assert row["iteration"] == 1  # at least one iteration, then the limit is already past
     assert ppo.load_checkpoint(tmp_path / "run" / "checkpoint.pt")["iteration"] == 1
+
+
+def test_a_field_newer_than_the_checkpoint_takes_its_default(trained):
+    cfg, path = trained
+    ck = ppo.load_checkpoint(path)
+    del ck["cfg"]["network"]["critic_history"]  # as in a checkpoint written before the field existed
+    assert check_resume(ck, cfg, None) == []
