@@ -22,8 +22,9 @@ It is the same data (same Unity frame and order) the headset sends over the brid
 poll becomes a :class:`~teleopit_teleop.bridge.tracking.UnityTracking` and goes through the one
 Unity converter (:func:`teleopit_teleop.frames.unity_to_xr_frame`): zero-norm quaternions (what the
 SDK reports before tracking starts) mark untracked parts, and the runtime records the poll on
-``/xr/raw`` like a bridge message. A poll with a wrong shape, NaN or an SDK exception is dropped and
-counted (``stats()['dropped_<reason>']``); a poll with an unchanged timestamp is not republished
+``/xr/raw`` like a bridge message. A poll with a wrong shape, NaN, an implausible pose (the bridge's
+bounds, :mod:`teleopit_teleop.bridge.validate`) or an SDK exception is dropped and counted
+(``stats()['dropped_<reason>']``); a poll with an unchanged timestamp is not republished
 (``unchanged``), and a zero timestamp means the service has no headset yet (``no_data``).
 
 The module is imported only when this input is built (:func:`import_sdk`); tests inject a fake.
@@ -40,7 +41,8 @@ from typing import Any
 
 import numpy as np
 
-from teleopit_teleop.bridge.tracking import UnityController, UnityHand, UnityTracking
+from teleopit_teleop.bridge.tracking import TrackingError, UnityController, UnityHand, UnityTracking
+from teleopit_teleop.bridge.validate import TrackingValidator
 from teleopit_teleop.skeleton import NUM_BODY_JOINTS, NUM_HAND_JOINTS
 from teleopit_teleop.sources import XRSource
 
@@ -155,6 +157,7 @@ class XRoboToolkitSource(XRSource):
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._initialised = False
+        self.validator = TrackingValidator()
 
     def start(self) -> None:
         try:
@@ -179,7 +182,10 @@ class XRoboToolkitSource(XRSource):
             if self._last_stamp == (stamp, body_stamp):
                 self.unchanged += 1
                 return False
-            tracking = poll_tracking(self.sdk)
+            tracking = self.validator.check(poll_tracking(self.sdk))
+        except TrackingError as exc:  # implausible pose (bridge/validate.py): dropped before IK
+            self._count(exc.reason, str(exc))
+            return False
         except _BadPoll as exc:
             self._count(exc.reason, str(exc))
             return False

@@ -237,3 +237,17 @@ def test_real_sdk_has_every_function_the_adapter_calls(monkeypatch):
     used = [n for n in dir(fake) if n.startswith(("get_", "is_")) or n in ("init", "close")]
     missing = [n for n in used if not callable(getattr(real, n, None))]
     assert not missing, f"xrobotoolkit_sdk lacks {missing}"
+
+
+def test_an_implausible_poll_is_dropped_before_ik(sdk):
+    """The bridge's plausibility bounds apply to SDK polls too: a head 1e6 m away is dropped, the next poll is used."""
+    src = XRoboToolkitSource(sdk=sdk)
+    got = _publish_log(src)
+    assert src.poll_once()
+    sdk.stamp += 1
+    sdk.head = [1e6, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0]
+    assert not src.poll_once()
+    sdk.stamp += 1
+    sdk.head = [1.0, 2.0, 3.0, 0.0, 0.0, 0.0, 1.0]
+    assert src.poll_once()
+    assert len(got) == 2 and src.stats()["dropped_far_from_origin"] == 1
