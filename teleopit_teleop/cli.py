@@ -107,8 +107,10 @@ def _teleop_parser() -> argparse.ArgumentParser:
                    "Unitree G1 over unitree_sdk2py/DDS, starts damped, docs/teleop.md 'Real G1')")  # fmt: skip
     p.add_argument("--net-iface", default=None, help="--robot g1: network interface wired to the robot (e.g. enp3s0)")
     p.add_argument("--dds-domain", type=int, default=0, help="--robot g1: DDS domain id (default 0)")
-    p.add_argument("--policy", default=str(DEFAULT_POLICY),
-                   help="exported tracking policy .pt/.pt2, or twist2 (TWIST2's released tracker, its own torque PD at 1 kHz)")
+    p.add_argument("--policy", default="default",
+                   help="tracking policy: twist2 (TWIST2's released tracker, its own torque PD at 1 kHz), an export .pt/.pt2 "
+                        f"(ours: {DEFAULT_POLICY.relative_to(DEFAULT_POLICY.parents[2])}), or default (twist2 when the shared "
+                        "data has it, else ours)")
     p.add_argument("--hand", default="linkerhand_l6_right", help="hand config on both wrists")
     p.add_argument("--record", default=None, help="record a 30 Hz MCAP session here")
     p.add_argument("--viewer", default="none", choices=("none", "meshcat", "mujoco"),
@@ -148,7 +150,7 @@ def teleop_main(argv: list[str] | None = None) -> int:
         if (why := display_error()) is not None:
             print(f"teleop: {why}", file=sys.stderr)
             return 2
-    from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopError, TeleopRuntime
+    from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopError, TeleopRuntime, resolve_policy
     from teleopit_teleop.runtime.safety import SafetyConfig
 
     auto = None if args.auto_mocap == "off" or (args.input == "pico" and args.auto_mocap == "1.0") else float(args.auto_mocap)
@@ -165,7 +167,7 @@ def teleop_main(argv: list[str] | None = None) -> int:
         print(f"teleop: {exc}", file=sys.stderr)
         return 2
     print(
-        f"teleop: input {args.input}, robot {args.robot}, policy {args.policy}"
+        f"teleop: input {args.input}, robot {args.robot}, policy {resolve_policy(args.policy, args.robot)}"
         + (f", recording {args.record}" if args.record else "")
     )
     if runtime.video is not None:

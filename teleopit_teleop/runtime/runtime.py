@@ -22,7 +22,27 @@ from teleopit_teleop.runtime.safety import SafetyConfig
 from teleopit_teleop.runtime.workers import SWITCH_INTERVAL_S, EventLog, Supervisor, Worker
 
 DEFAULT_POLICY = Path(__file__).resolve().parents[2] / "assets" / "policies" / "g1track_teleop.pt"
-"""The teleop policy: the shipped tracker fine-tuned on what a standing operator sends (docs/agents.md)."""
+"""Our teleop policy: the shipped tracker fine-tuned on what a standing operator sends (docs/agents.md)."""
+DEFAULT_SPEC = "default"
+"""``--policy default``: in simulation TWIST2's released tracker when its ONNX is under the data root (it holds far
+more held-out motion: assets/results/tracking_anchors, docs/policy_contract.md), else :data:`DEFAULT_POLICY`
+(always on the real G1, whose link sends position-PD targets)."""
+
+
+def resolve_policy(spec: str, robot: str = "sim") -> str:
+    """``default`` -> ``twist2`` (simulated robot, its ONNX under the data root) or our teleop policy; others as given."""
+    if spec != DEFAULT_SPEC:
+        return spec
+    if robot == "g1":
+        return str(DEFAULT_POLICY)
+    try:
+        from teleopit_envs.paths import require_data
+        from teleopit_envs.tracking.twist2 import ONNX_FILE
+
+        require_data(ONNX_FILE)
+        return "twist2"
+    except FileNotFoundError:
+        return str(DEFAULT_POLICY)
 
 
 def limit_threads() -> None:
@@ -57,7 +77,8 @@ class TeleopConfig:
         input: Source spec (``replay:builtin``, ``replay:FILE[.bvh]``, ``pico``, ``bvh-udp[:PORT]``,
             ``xrobotoolkit``; :mod:`teleopit_teleop.sources`).
         robot: ``sim``, ``g1`` or ``fake``.
-        policy: Exported tracking policy (``.pt``/``.pt2``).
+        policy: Tracking policy: an export (``.pt``/``.pt2``), ``twist2`` (TWIST2's released tracker, a TWIST2
+            ``.onnx``), or ``default`` (:func:`resolve_policy`: ``twist2`` when the shared data has it, else ours).
         hand: Hand config on both wrists.
         record: MCAP output path, or ``None``.
         duration_s: Stop after this long (from the first recorded state with ``record``), ``None``: run until stopped.
@@ -80,7 +101,7 @@ class TeleopConfig:
 
     input: str = "replay:builtin"
     robot: str = "sim"
-    policy: str = str(DEFAULT_POLICY)
+    policy: str = DEFAULT_SPEC
     hand: str = "linkerhand_l6_right"
     record: str | None = None
     duration_s: float | None = None
@@ -134,11 +155,12 @@ def _hand_model_available(hand: str) -> bool:
         return False
 
 
-def load_policy(path: str):
+def load_policy(path: str, robot: str = "sim"):
     """The tracking policy (a ``.pt``/``.pt2`` export, a TWIST2 ONNX, or ``twist2``), or :class:`TeleopError` naming what to do."""
     from teleopit_agents.policy import is_twist2_name
     from teleopit_agents.policy import load_policy as load_any
 
+    path = resolve_policy(path, robot)
     p = Path(path)
     if is_twist2_name(path) or p.suffix == ".onnx":
         if path == "twist2-xml":
@@ -170,7 +192,7 @@ class TeleopRuntime:
         self.events = EventLog()
         self.supervisor = Supervisor(self.events)
         self.modes = ModeMachine(self.events)
-        self.policy = policy if policy is not None else load_policy(c.policy)
+        self.policy = policy if policy is not None else load_policy(c.policy, c.robot)
         self.robot = robot if robot is not None else self._make_robot()
         self._check_contract()
         self.hand_driver = hand_driver if hand_driver is not None else self._make_hand_driver()

@@ -82,3 +82,13 @@ def test_twist2_on_the_real_robot_is_refused(tiny_session):
     cfg = TeleopConfig(robot="g1", hands_process=False, camera=False)
     with pytest.raises(TeleopError, match="torque PD"):
         TeleopRuntime(cfg, policy=FakeTwist2(), hand_driver=MockHandDriver(12), source=ReplaySource(tiny_session, transport="inproc"))
+
+
+def test_default_policy_is_twist2_in_sim_when_the_data_has_it(data_root, tmp_path, monkeypatch):
+    from teleopit_teleop.runtime.runtime import DEFAULT_POLICY, resolve_policy
+
+    assert resolve_policy("default", "sim") == "twist2"
+    assert resolve_policy("default", "g1") == str(DEFAULT_POLICY)  # the real link sends position-PD targets
+    assert resolve_policy("assets/policies/g1track.pt", "sim") == "assets/policies/g1track.pt"
+    monkeypatch.setenv("TELEOPIT_DATA", str(tmp_path))  # a data root without the ONNX
+    assert resolve_policy("default", "sim") == str(DEFAULT_POLICY)
