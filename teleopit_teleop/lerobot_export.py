@@ -34,6 +34,7 @@ import argparse
 import base64
 import io
 import json
+import os
 import sys
 from collections import defaultdict
 from dataclasses import dataclass
@@ -231,6 +232,7 @@ def write_video(episodes: list[Episode], path: Path, fps: int, encoding: VideoEn
         from PIL import Image
     except ImportError:
         return None
+    os.environ.setdefault("SVT_LOG", "1")  # SVT-AV1 prints its settings banner to stderr below level 1 (errors)
     time_base = Fraction(1, 1000 * fps)  # ticks are ns: 1/(1000 fps) s resolution, << LeRobot's 1e-4 s tolerance
     period = 1000  # one frame in time_base units
     path.parent.mkdir(parents=True, exist_ok=True)
