@@ -11,7 +11,7 @@ export TELEOPIT_DATA ?= $(if $(wildcard $(DATA)),$(DATA),)
 export MENAGERIE_ROOT ?= $(if $(wildcard $(DATA)/menagerie),$(DATA)/menagerie,)
 export MUJOCO_GL ?= egl
 
-.PHONY: venv browser demo test lerobot-venv clean
+.PHONY: venv browser demo test lerobot-venv lerobot-venv-try clean
 
 # [video] (MediaPipe, for `teleopit hands from-video`) pins protobuf<5, which would downgrade onnx and
 # tensorboard: it is installed without its pins, plus what it imports (docs/hands_dex_video.md).
@@ -43,12 +43,14 @@ browser:
 		|| echo "Xvfb not installed: the MuJoCo-window test will skip" >&2
 
 # pytest's exit 5 ("no tests collected") is a failure, not a pass.
-test: venv browser
+test: venv browser lerobot-venv-try
 	$(PY) -m pytest -q tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 # The real `lerobot` (0.6.1, Python >= 3.12) in its own venv, for tests/teleop/test_lerobot_roundtrip.py, which
-# skips with the reason where it is missing. Not part of `make test`: PyPI's Linux torch pulls the CUDA
-# libraries (several GB, minutes to download); lerobot is never one of the project's own extras.
+# skips with the reason where it is missing. PyPI's Linux torch pulls the CUDA libraries (about 5 GB, ~4 minutes
+# here); lerobot is never one of the project's own extras. `make test` tries to build it once (lerobot-venv-try):
+# where no Python >= 3.12 exists or the install fails, it says so and the round-trip test skips with the reason
+# (the .installed marker is written only after a complete install, and the test looks for it).
 LEROBOT_PYTHON ?= $(or $(shell for p in python3.12 python3.13 $(HOME)/.pyenv/versions/3.1[2-9]*/bin/python3; do \
 	$$p -c 'import sys; assert sys.version_info >= (3, 12)' 2>/dev/null && echo $$p && break; done),python3.12)
 LEROBOT_VENV := .venv-lerobot
@@ -59,6 +61,10 @@ $(LEROBOT_VENV)/.installed:
 	touch $@
 
 lerobot-venv: $(LEROBOT_VENV)/.installed
+
+lerobot-venv-try:
+	@$(MAKE) --no-print-directory lerobot-venv || { rm -rf $(LEROBOT_VENV); \
+		echo "lerobot venv not built: the real-lerobot round-trip test will skip" >&2; }
 
 clean:
 	rm -rf $(VENV) $(LEROBOT_VENV) out runs

@@ -26,8 +26,9 @@ FRAMES = [0, 39, 40, 41, 89, 90, 131, 179]  # around the lost ticks (frame 40 of
 
 
 def _lerobot_python() -> Path:
-    py = Path(os.environ.get("TELEOPIT_LEROBOT_PYTHON", REPO / ".venv-lerobot" / "bin" / "python"))
-    if py.exists():
+    default = REPO / ".venv-lerobot" / "bin" / "python"
+    py = Path(os.environ.get("TELEOPIT_LEROBOT_PYTHON", default))
+    if py.exists() and (py != default or (REPO / ".venv-lerobot" / ".installed").exists()):  # a complete install only
         return py
     have312 = any(shutil.which(f"python3.{m}") for m in range(12, 20)) or any(Path.home().glob(".pyenv/versions/3.1[2-9]*"))
     if not have312:
