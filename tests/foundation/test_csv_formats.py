@@ -80,7 +80,7 @@ def test_flip_is_found_and_blended():
 
 
 def test_fast_legal_motion_is_untouched():
-    clip, j = _flip_clip(jump=0.3)  # 0.3 rad in 1/60 s = 18 rad/s: fast, below the cap
+    clip, _ = _flip_clip(jump=0.3)  # 0.3 rad in 1/60 s = 18 rad/s: fast, below the cap
     assert repair_joint_flips(clip, max_speed=25.0) is clip
 
 
@@ -92,7 +92,7 @@ def test_moves_folder_loads_at_60fps_without_flips(data_root):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         for path in sorted(folder.glob("*.csv")):
-            rows = sum(1 for line in open(path) if line.strip())
+            rows = sum(1 for line in path.read_text().splitlines() if line.strip())
             clip = load_motion(path)
             assert clip.fps == 60.0 and clip.num_frames == rows
             assert (np.abs(np.diff(clip.joint_pos, axis=0)) * 60).max() < 25.0, path.name
