@@ -40,7 +40,8 @@ class DeterministicPolicy(nn.Module):
 
 
 def actor_from_checkpoint(path: str | Path) -> tuple[GaussianActor, dict]:
-    from teleopit_agents.ppo import cfg_from_dict, load_checkpoint, make_models
+    from teleopit_agents.ppo import cfg_from_dict, make_models
+    from teleopit_agents.safe_load import load_checkpoint  # weights-only: a checkpoint cannot run code
 
     ck = load_checkpoint(Path(path))
     cfg = cfg_from_dict(ck["cfg"])

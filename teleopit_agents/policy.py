@@ -41,7 +41,9 @@ class TrackingPolicy:
         if side.exists():
             meta = json.loads(side.read_text())
         if path.suffix == ".pt2":
-            module = torch.export.load(str(path)).module()
+            from teleopit_agents.safe_load import load_exported_program
+
+            module = load_exported_program(path).module()  # checked, weights-only: no code from the file
         elif path.suffix == ".onnx":
             return load_policy(path)
         elif path.suffix == ".pt":
