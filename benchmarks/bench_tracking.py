@@ -203,7 +203,7 @@ def env_cfg(cfg: BenchCfg, contract=None):
         ContractMismatchError: the contract's control rate is not the benchmark's 50 Hz, or its robot model's
             XML hash is not the one here.
     """
-    from teleopit_envs.tracking.contract import check_setup, cfg_from_contract, paper_contract
+    from teleopit_envs.tracking.contract import cfg_from_contract, check_setup, paper_contract
 
     contract = contract or paper_contract()
     check_setup(contract, "teleopit bench tracking (windows judged at 50 Hz)", control_dt=BENCH_CONTROL_DT)

@@ -140,7 +140,7 @@ def load_exported_program(path: str | Path):
             return torch.export.load(str(path))
     except UnsafePolicyFileError:
         raise
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - any failure of the restricted load: one error naming the file
         raise UnsafePolicyFileError(f"{path}: cannot load as a weights-only exported program: "
                                     f"{str(exc).splitlines()[0][:200]}") from None
 
@@ -162,7 +162,7 @@ def load_checkpoint(path: str | Path) -> dict:
             ck = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - a refused global or a corrupt file: one error naming the file
         first = next((line.strip() for line in str(exc).splitlines() if "WeightsUnpickler error" in line), str(exc).splitlines()[0])
         raise UnsafePolicyFileError(f"{path}: refused as a checkpoint (weights-only load): {first[:240]}") from None
     if not isinstance(ck, dict):

@@ -188,11 +188,11 @@ class PolicyContract:
             fields = {f.name for f in dataclasses.fields(PolicyContract)}
             unknown = set(d) - fields
             if unknown:
-                raise ContractMismatchError(sorted(unknown)[0], f"one of {sorted(fields)}", "an unknown key", where)
+                raise ContractMismatchError(min(unknown), f"one of {sorted(fields)}", "an unknown key", where)
             act = dict(d["actuation"])
             act_fields = {f.name for f in dataclasses.fields(Actuation)}
             if set(act) - act_fields:
-                raise ContractMismatchError(f"actuation.{sorted(set(act) - act_fields)[0]}", f"one of {sorted(act_fields)}",
+                raise ContractMismatchError(f"actuation.{min(set(act) - act_fields)}", f"one of {sorted(act_fields)}",
                                             "an unknown key", where)
             return PolicyContract(**{**d, "actuation": Actuation(**act), "robot": RobotModel(**d["robot"]),
                                      "reference_quantities": tuple(d["reference_quantities"]),

@@ -23,8 +23,8 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_model import G1Indices, SceneConfig
 from teleopit_envs.tracking import observations as obs_terms
 from teleopit_envs.tracking import randomization as dr
-from teleopit_envs.tracking.actuation import pd_torque
 from teleopit_envs.tracking import rewards as rw
+from teleopit_envs.tracking.actuation import pd_torque
 from teleopit_envs.tracking.config import G1TrackCfg
 from teleopit_envs.tracking.motion_library import MotionLibrary
 from teleopit_envs.tracking.scene import SELF_CONTACT_SENSOR, SELF_CONTACT_SLOTS, build_tracking_model

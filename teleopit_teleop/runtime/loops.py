@@ -23,11 +23,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from teleopit_envs.robots import g1_constants as g1
-from teleopit_teleop.runtime.policy_step import make_policy_step
 from teleopit_teleop.channels import FreshnessConfig, FreshnessMonitor, LatestChannel, Stamped
 from teleopit_teleop.reference_processor import ReferenceProcessor, RefPose, standing_pose
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
 from teleopit_teleop.runtime.modes import ButtonMapper, Mode, ModeMachine
+from teleopit_teleop.runtime.policy_step import make_policy_step
 from teleopit_teleop.runtime.safety import KpRamp, SafetyConfig, SafetyMonitor, clip_targets
 from teleopit_teleop.runtime.workers import EventLog, LoopStats
 from teleopit_teleop.vision import ViewCommand, ViewpointController

@@ -160,9 +160,8 @@ def test_every_shipped_export_and_checkpoint_still_loads():
 
 
 def test_fresh_export_loads_through_the_checks(tmp_path):
-    from tests.agents.test_export import _checkpoint
-
     from teleopit_agents.export import export
+    from tests.agents.test_export import _checkpoint
 
     path, _ = _checkpoint(tmp_path)
     written = export(path, tmp_path / "fresh", formats=("torch_export",))

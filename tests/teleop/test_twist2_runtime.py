@@ -33,7 +33,7 @@ def test_policy_step_follows_the_contract():
     pol = FakeTwist2()
     step = make_policy_step(pol)
     assert isinstance(step, Twist2PolicyStep) and isinstance(make_policy_step(lambda o, h=None: np.zeros((1, 29))), PaperPolicyStep)
-    z = lambda *s: np.zeros((1, *s))  # noqa: E731
+    z = lambda *s: np.zeros((1, *s))
     quat = np.tile([1.0, 0, 0, 0], (1, 14, 1))
     robot = RobotState(z(29), z(29), z(14, 3), quat, z(14, 3), z(14, 3), z(3), z(3), np.array([[1.0, 0, 0, 0]]), z(29), z(29))
     ref = ReferenceFrame(z(29), z(29), np.full((1, 14, 3), 0.75), quat, z(14, 3), z(14, 3))
