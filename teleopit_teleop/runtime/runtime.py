@@ -40,8 +40,10 @@ def resolve_policy(spec: str, robot: str = "sim") -> str:
         from teleopit_envs.tracking.twist2 import ONNX_FILE
 
         require_data(ONNX_FILE)
+        import onnxruntime  # noqa: F401  (the [teleop] extra installs it)
+
         return "twist2"
-    except FileNotFoundError:
+    except (FileNotFoundError, ImportError):
         return str(DEFAULT_POLICY)
 
 
