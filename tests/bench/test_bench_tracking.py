@@ -234,3 +234,21 @@ def test_metrics_zero_at_the_reference_state():
     for k in ("mpjpe_m", "root_pos_m", "root_ori_rad"):
         np.testing.assert_allclose(m[k], 0.0, atol=1e-6, err_msg=k)
     np.testing.assert_allclose(m["root_vel_mps"], 0.0, atol=1e-6)
+
+
+def test_bench_builds_envs_from_contracts_and_refuses_mismatches():
+    import dataclasses
+
+    from teleopit_envs.tracking import twist2 as tw
+    from teleopit_envs.tracking.contract import ContractMismatchError, paper_contract
+
+    cfg = bt.BenchCfg(nthread=1)
+    assert bt.env_cfg(cfg).actuation is None  # the paper's position PD
+    t = bt.env_cfg(cfg, tw.contract_g1_mjlab())
+    assert (t.physics_dt, t.decimation, t.actuation.kind) == (0.001, 20, "torque_pd")
+    fast = dataclasses.replace(paper_contract(), control_dt=0.01)
+    with pytest.raises(ContractMismatchError, match="'control_dt'"):
+        bt.env_cfg(cfg, fast)
+    wrong_hash = dataclasses.replace(paper_contract(), robot=dataclasses.replace(paper_contract().robot, xml_sha256="0" * 64))
+    with pytest.raises(ContractMismatchError, match="'robot.xml_sha256'"):
+        bt.env_cfg(cfg, wrong_hash)
