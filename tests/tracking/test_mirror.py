@@ -55,7 +55,7 @@ def test_joint_axes_and_frames_match_the_model(kin):
         assert mm.JOINT_SIGN[i] == pytest.approx(-(a @ S @ a)), name
         body = model.jnt_bodyid[j]
         partner = model.body(mm.partner_name(model.body(body).name)).id
-        assert model.joint(mm.partner_name(name)).id == model.body_jntadr[partner] or name.startswith("waist")
+        assert model.jnt_bodyid[model.joint(mm.partner_name(name)).id] == partner, name
         tol = 2 * SHOULDER_ASYMMETRY_M if "shoulder_pitch" in name else 1e-12
         np.testing.assert_allclose(S @ model.body_pos[body], model.body_pos[partner], atol=tol, err_msg=name)
         q, qp = mm.mirror_quat(model.body_quat[body]), model.body_quat[partner]
@@ -86,6 +86,26 @@ def test_default_pose_scales_and_gains_are_symmetric():
     d, s = g1.default_joint_pos(), g1.action_scale_array()
     target = g1.action_to_target(a, d, s)
     np.testing.assert_allclose(g1.action_to_target(mm.mirror_action(a), d, s), mm.mirror_joint_pos(target), atol=1e-12)
+
+
+def test_noise_randomisation_and_reward_constants_are_mirror_invariant():
+    """What eval mode switches off is itself symmetric, so mirrored training samples stay in distribution:
+    per-channel noise widths, the randomisation and reset ranges (symmetric about 0 in y, roll and yaw), the
+    randomised bodies, and the wrist palm points of the reward."""
+    from teleopit_envs.tracking.config import G1TrackCfg
+
+    cfg = G1TrackCfg()
+    width = ot.noise_scale(cfg.noise)
+    np.testing.assert_array_equal(width[mm.POLICY_MIRROR.perm], width)  # noise ~ U(-w, w): sign flips keep it
+    r = cfg.randomization
+    assert {mm.partner_name(b) for b in r.pseudo_inertia_bodies} == set(r.pseudo_inertia_bodies)
+    for rng_ in (r.torso_com_offset, r.push_lin_vel, r.push_ang_vel, cfg.reset.root_pos, cfg.reset.root_rpy,
+                 cfg.reset.root_lin_vel, cfg.reset.root_ang_vel):
+        assert len(rng_) == 3  # half-widths of ranges symmetric about 0: invariant under any sign flip
+    left, right = np.array(g1.PALM_POINT_OFFSETS)
+    np.testing.assert_array_equal(left @ S, right)
+    assert [mm.partner_name(b) for b in g1.FEET_BODIES] == list(g1.FEET_BODIES[::-1])
+    assert [mm.partner_name(b) for b in g1.HAND_BODIES] == list(g1.HAND_BODIES[::-1])
 
 
 # ------------------------------------------------------------------------------------------------ forward kinematics
