@@ -43,6 +43,9 @@ class PPOCfg:
     entropy_coef: float = 0.005
     value_coef: float = 1.0
     max_grad_norm: float = 1.0
+    # Left-right mirror augmentation: every sample gets its mirrored twin (teleopit_agents/mirror_batch.py); the
+    # mini-batches keep their count and double in size. G1 tracking only (the maps are the G1's).
+    mirror: bool = False
 
 
 @dataclass(frozen=True)

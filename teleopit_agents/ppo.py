@@ -22,6 +22,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from teleopit_agents.config import TrainCfg
+from teleopit_agents.mirror_batch import mirrored_twin
 from teleopit_agents.models import Critic, GaussianActor
 from teleopit_agents.resume import check_resume, log_changes, observation_layout
 from teleopit_agents.torchrl_env import BatchedTrackingEnv
@@ -302,6 +303,8 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
                 gae(batch)
             # Mini-batches carry only what the loss and the KL read (not the ``next`` observations).
             flat = batch.select(*mb_keys).reshape(-1)
+            if cfg.ppo.mirror:
+                flat = torch.cat([flat, mirrored_twin(flat, actor, critic, *policy_keys(cfg), tk)])
             mb_size = flat.shape[0] // cfg.ppo.minibatches
             kls, losses = [], []
             for _ in range(cfg.ppo.epochs):
