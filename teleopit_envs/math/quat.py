@@ -16,9 +16,12 @@ def normalize(q: np.ndarray) -> np.ndarray:
     return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), _EPS)
 
 
+_CONJ = np.array([1.0, -1.0, -1.0, -1.0])
+
+
 def conjugate(q: np.ndarray) -> np.ndarray:
     """(..., 4) conjugate (the inverse of a unit quaternion)."""
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
+    return q * _CONJ
 
 
 def multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -107,8 +110,16 @@ def matrix_to_6d(mat: np.ndarray) -> np.ndarray:
 
 
 def to_6d(q: np.ndarray) -> np.ndarray:
-    """(..., 6) first two columns of R(q), row-major."""
-    return matrix_to_6d(to_matrix(q))
+    """(..., 6) first two columns of R(q), row-major (``matrix_to_6d(to_matrix(q))``, the same operations)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (6,), dtype=np.result_type(q.dtype, 2))
+    out[..., 0] = 1 - 2 * (y * y + z * z)
+    out[..., 1] = 2 * (x * y - w * z)
+    out[..., 2] = 2 * (x * y + w * z)
+    out[..., 3] = 1 - 2 * (x * x + z * z)
+    out[..., 4] = 2 * (x * z - w * y)
+    out[..., 5] = 2 * (y * z + w * x)
+    return out
 
 
 def angle(q: np.ndarray) -> np.ndarray:

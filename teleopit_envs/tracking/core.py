@@ -106,6 +106,7 @@ class TrackingCore:
         self.push_countdown = np.zeros(n, dtype=np.int64)
         self.model_draws: list[dr.ModelDraw | None] = [None] * n
         self._cache: tuple[RobotState, ReferenceFrame] | None = None
+        self._clean: tuple[RobotState, np.ndarray, np.ndarray] | None = None  # clean observations of _cache's state
         self._noise_buf = np.zeros((n, NOISE_BLOCK, obs_terms.POLICY_DIM))
         self._noise_used = np.full(n, NOISE_BLOCK, dtype=np.int64)
 
@@ -130,9 +131,10 @@ class TrackingCore:
         com = self.subtree_com[:, self._root_body][:, None]
         ang = self.cvel[:, bodies, :3]
         lin = self.cvel[:, bodies, 3:] + qm.cross(ang, xpos - com)
+        # (integer-array indexing already copies)
         return RobotState(
-            joint_pos=self.qpos[:, self._qadr].copy(), joint_vel=self.qvel[:, self._dadr].copy(),
-            body_pos_w=xpos.copy(), body_quat_w=self.xquat[:, bodies].copy(), body_lin_vel_w=lin, body_ang_vel_w=ang.copy(),
+            joint_pos=self.qpos[:, self._qadr], joint_vel=self.qvel[:, self._dadr],
+            body_pos_w=xpos, body_quat_w=self.xquat[:, bodies], body_lin_vel_w=lin, body_ang_vel_w=ang,
             base_lin_vel_b=self.sensordata[:, self._velocimeter].copy(), base_ang_vel_b=self.sensordata[:, self._gyro].copy(),
             pelvis_quat_w=self.qpos[:, 3:7].copy(), last_action=self.last_action.copy(), default_joint_pos=self.default_q.copy(),
         )
@@ -296,15 +298,14 @@ class TrackingCore:
         """
         if not self.train:
             return None
-        ids = np.arange(self.num_envs) if ids is None else np.asarray(ids)
+        ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
         out = np.zeros((self.num_envs, obs_terms.POLICY_DIM))
-        for i in ids:
-            # Draws come in blocks of NOISE_BLOCK rows per env (one generator call each), used in order.
-            if self._noise_used[i] >= NOISE_BLOCK:
-                self._noise_buf[i] = self.rngs[i].uniform(-1.0, 1.0, (NOISE_BLOCK, obs_terms.POLICY_DIM))
-                self._noise_used[i] = 0
-            out[i] = self._noise_buf[i, self._noise_used[i]]
-            self._noise_used[i] += 1
+        # Draws come in blocks of NOISE_BLOCK rows per env (one generator call each), used in order.
+        for i in ids[self._noise_used[ids] >= NOISE_BLOCK]:
+            self._noise_buf[i] = self.rngs[i].uniform(-1.0, 1.0, (NOISE_BLOCK, obs_terms.POLICY_DIM))
+            self._noise_used[i] = 0
+        out[ids] = self._noise_buf[ids, self._noise_used[ids]]
+        self._noise_used[ids] += 1
         return out
 
     def _current(self) -> tuple[RobotState, ReferenceFrame]:
@@ -315,18 +316,22 @@ class TrackingCore:
             self._cache = (robot, ref)
         return self._cache
 
+    def _clean_observations(self) -> tuple[np.ndarray, np.ndarray]:
+        """(policy without noise, critic) of the current state, computed once per state."""
+        robot, ref = self._current()
+        if self._clean is None or self._clean[0] is not robot:
+            self._clean = (robot, *obs_terms.clean_observations(robot, ref))
+        return self._clean[1], self._clean[2]
+
     def observations(self, ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Actor (noised for envs ``ids``, default all) and critic observations of every env."""
-        robot, ref = self._current()
-        return {
-            "policy": obs_terms.policy_observation(robot, ref, self.draw_noise(ids), self.cfg.noise),
-            "critic": obs_terms.critic_observation(robot, ref),
-        }
+        policy, critic = self._clean_observations()
+        return {"policy": obs_terms.add_noise(policy, self.draw_noise(ids), self.cfg.noise), "critic": critic.copy()}
 
     def noisy_policy_observation(self, ids: np.ndarray | None = None) -> np.ndarray:
         """Another, independently noised, actor observation of the current state (for the history)."""
-        robot, ref = self._current()
-        return obs_terms.policy_observation(robot, ref, self.draw_noise(ids), self.cfg.noise)
+        policy, _ = self._clean_observations()
+        return obs_terms.add_noise(policy, self.draw_noise(ids), self.cfg.noise)
 
     def infos(self, result: StepResult | None = None) -> dict[str, np.ndarray]:
         info = {

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from teleopit_envs.tracking import observations as obs_terms
 from teleopit_envs.tracking.factory import make_g1track_vector
 
 
@@ -79,6 +80,23 @@ def test_seeded_rollout_is_pinned(name):
             assert got[k] == v, (k, got[k], v)
         else:
             assert got[k] == pytest.approx(v, rel=1e-9, abs=1e-9), (k, got[k], v)
+
+
+def test_fused_terms_equal_the_term_functions():
+    """The env computes its observations with shared rotations (``all_terms``): bit-equal to every term function."""
+    env = make_g1track_vector(8, history=False, motions="builtin")
+    env.reset(seed=1)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        env.step(rng.normal(0.0, 0.5, (8, 29)).astype(np.float32))
+    robot, ref = env.unwrapped.core._current()
+    vals = obs_terms.all_terms(robot, ref)
+    for name, fn, size, _ in obs_terms.CRITIC_TERMS:
+        assert np.array_equal(fn(robot, ref).reshape(8, -1), vals[name]), name
+    policy, critic = obs_terms.clean_observations(robot, ref)
+    assert np.array_equal(policy, obs_terms.compute(obs_terms.POLICY_TERMS, robot, ref))
+    assert np.array_equal(critic, obs_terms.compute(obs_terms.CRITIC_TERMS, robot, ref))
+    assert policy.dtype == critic.dtype == np.float32
 
 
 if __name__ == "__main__":  # print the summaries (to re-pin deliberately after an intended MDP change)
