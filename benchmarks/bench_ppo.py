@@ -138,11 +138,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sim-steps", type=int, default=48, help="simulator-only steps per env")
     parser.add_argument("--motions", default="builtin", help="clips: 'builtin' (default, no data needed) or a path / spec")
     parser.add_argument("--no-sb3", action="store_true", help="skip the SB3 baseline")
+    parser.add_argument("--variant", action="append", default=[], metavar="LABEL=FIELD=VALUE[,FIELD=VALUE]",
+                        help="also time the recipe with these overrides (repeatable), e.g. "
+                             "nocritichist=network.critic_history=False")
     args = parser.parse_args(argv)
+    variants = {}
+    for v in args.variant:
+        label, sep, rest = v.partition("=")
+        if not sep or not rest:
+            parser.error(f"--variant {v!r}: expected LABEL=field=value[,field=value]")
+        variants[label] = rest.split(",")
     import torch
 
     from benchmarks.machine import machine_record, snapshot
-    from teleopit_agents.config import preset
+    from teleopit_agents.config import apply_overrides, preset
 
     num_envs = args.num_envs or preset("cpu").num_envs
     start = snapshot()
@@ -165,6 +174,18 @@ def main(argv: list[str] | None = None) -> int:
             entry["torchrl"]["learner_share"] = 1.0 - entry["torchrl"]["sim_share"]
             _log(f"  {rate:.0f} env-steps/s (collection {entry['torchrl']['collect_share']:.0%}, "
                  f"simulator {entry['torchrl']['sim_share']:.0%} of each env-step; others' CPU {_fmt(entry['torchrl'])})")
+            for label, overrides in variants.items():
+                _log(f"threads={threads}: TorchRL PPO, variant {label} ({', '.join(overrides)}) ...")
+                vcfg = dataclasses.replace(apply_overrides(cfg, overrides), log_dir=f"{tmp}/torchrl_{key}_{label}")
+                with OthersMonitor() as mon:
+                    run = run_torchrl(vcfg, args.iterations)
+                run["others_cpu_cores"] = mon.record()
+                run["overrides"] = overrides
+                run["sim_share"] = run["env_steps_per_s"] / entry["sim_env_steps_per_s"]
+                run["vs_preset"] = run["env_steps_per_s"] / rate
+                entry.setdefault("variants", {})[label] = run
+                _log(f"  {run['env_steps_per_s']:.0f} env-steps/s ({run['vs_preset']:.2f}x the preset; simulator "
+                     f"{run['sim_share']:.0%} of each env-step; others' CPU {_fmt(run)})")
             if not args.no_sb3:
                 _log(f"threads={threads}: SB3 PPO, {args.iterations} iterations ...")
                 sb3_cfg = dataclasses.replace(cfg, log_dir=f"{tmp}/sb3_{key}")
@@ -180,16 +201,21 @@ def main(argv: list[str] | None = None) -> int:
             results["runs"][key] = entry
     best = max(results["runs"].values(), key=lambda e: e["torchrl"]["env_steps_per_s"])
     results["best_env_steps_per_s"] = best["torchrl"]["env_steps_per_s"]
-    results["goal"] = {"env_steps_per_s_2_cores": 1000, "ratio_vs_sb3": 2.0}
+    # Issue "The tracker learns more per CPU-hour": >= 2,500 env-steps/s end to end on 2 cores with the history
+    # encoder, and >= 0.5 of the simulator-alone rate measured in the same run.
+    results["goal"] = {"env_steps_per_s_2_cores": 2500, "sim_share": 0.5, "ratio_vs_sb3": 2.0}
     if "t2" in results["runs"]:
         t2 = results["runs"]["t2"]
-        results["goal_met"] = {"env_steps_per_s_2_cores": bool(t2["torchrl"]["env_steps_per_s"] >= 1000),
+        results["goal_met"] = {"env_steps_per_s_2_cores": bool(t2["torchrl"]["env_steps_per_s"] >= 2500),
+                               "sim_share": bool(t2["torchrl"]["sim_share"] >= 0.5),
                                "ratio_vs_sb3": bool(t2["ratio_vs_sb3"] >= 2.0) if "sb3" in t2 else None}
     results["machine"] = machine_record(start, snapshot())
     for key, e in results["runs"].items():
         line = f"{key}: torchrl {e['torchrl']['env_steps_per_s']:.0f} env-steps/s"
         if "sb3" in e:
             line += f", sb3 {e['sb3']['env_steps_per_s']:.0f}, ratio {e['ratio_vs_sb3']:.2f}"
+        for label, run in e.get("variants", {}).items():
+            line += f"; {label} {run['env_steps_per_s']:.0f} ({run['vs_preset']:.2f}x)"
         print(line)
     if args.json:
         print(json.dumps(results, default=float))
