@@ -9,6 +9,8 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from teleopit_envs.tracking.adaptive import AdaptiveCfg
+
 OrientationTermination = Literal["tilt", "geodesic", "gravity_z"]
 
 
@@ -123,6 +125,8 @@ class G1TrackCfg:
     #: A policy contract's actuation (:class:`teleopit_envs.tracking.contract.Actuation`); ``None``: the paper's
     #: position actuators. Set by :func:`teleopit_envs.tracking.contract.cfg_from_contract`.
     actuation: Any = None
+    #: Failure-weighted start sampling (vector env only; ``teleopit_envs.tracking.adaptive``); off: the paper's.
+    adaptive: AdaptiveCfg = field(default_factory=AdaptiveCfg)
     #: False: compile the G1 without its visual meshes (same dynamics; see ``SceneConfig.visual_meshes``).
     visual_meshes: bool = True
 
