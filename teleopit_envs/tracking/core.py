@@ -150,7 +150,9 @@ class TrackingCore:
               initial: bool = False) -> None:
         """Reset simulations ``ids`` to the reference state (at ``clip``/``time`` where given, entries < 0 = sample)."""
         ids = np.asarray(ids, dtype=np.int64)
-        for k, i in enumerate(ids):
+        train, rcfg, dt = self.train, self.cfg.randomization, self.cfg.control_dt
+        clips, frames, draws, states = [], [], [], []
+        for k, i in enumerate(ids):  # the random draws, per env in the order of its generator's stream
             rng = self.rngs[i]
             c = None if clip is None or clip[k] < 0 else int(clip[k])
             t = None if time is None or time[k] < 0 else float(time[k])
@@ -160,55 +162,70 @@ class TrackingCore:
             if c >= self.library.num_clips:
                 raise ValueError(f"reset option clip={c} out of range: the env has {self.library.num_clips} clips")
             t = 0.0 if t is None else min(max(t, 0.0), float(self.library.durations[c]))
-            self._apply_model_draw(i, dr.draw_model(rng, self.cfg.randomization) if self.train else None)
-            self._set_reference_state(i, c, int(round(t / self.cfg.control_dt)), rng)
+            draws.append(dr.draw_model(rng, rcfg) if train else None)
+            clips.append(c)
+            frames.append(int(round(t / dt)))
+            states.append(dr.draw_state(rng, self.cfg.reset) if train else None)
             self.episode_step[i] = 0
-            self.push_countdown[i] = dr.draw_push_interval(rng, self.cfg.randomization, self.cfg.control_dt) if self.train else 0
-            if initial and self.train and self.cfg.randomize_initial_episode_time:
+            self.push_countdown[i] = dr.draw_push_interval(rng, rcfg, dt) if train else 0
+            if initial and train and self.cfg.randomize_initial_episode_time:
                 self.episode_step[i] = int(rng.integers(0, self.cfg.max_episode_steps))
         if len(ids):
+            self._apply_model_draws(ids, draws)
+            self._set_reference_states(ids, np.array(clips, dtype=np.int64), np.array(frames, dtype=np.int64), states)
             self.batch.set_const(ids)
             self.batch.forward(ids)
         self._cache = None
 
     def _apply_model_draw(self, i: int, draw: dr.ModelDraw | None) -> None:
-        cfg = self.cfg.randomization
-        if draw is None:
-            draw = dr.nominal_model(cfg, self._nominal_friction)
-        self.model_draws[i] = draw
-        self._friction[i, self.idx.foot_geom_ids, 0] = draw.foot_friction
-        self._ipos[i] = self._nominal_ipos
-        self._ipos[i, self._torso] = self._nominal_ipos[self._torso] + draw.torso_com_offset
-        self._mass[i] = self._nominal_mass
-        self._inertia[i] = self._nominal_inertia
-        for b, alpha in zip(self._pi_bodies, draw.pseudo_inertia_alpha):
-            self._mass[i, b], self._inertia[i, b] = dr.pseudo_inertia(self._nominal_mass[b], self._nominal_inertia[b], alpha)
-        self.default_q[i] = self.nominal_default_q + draw.default_joint_offset
+        self._apply_model_draws(np.array([i], dtype=np.int64), [draw])
 
-    def _set_reference_state(self, i: int, c: int, f: int, rng: np.random.Generator) -> None:
+    def _apply_model_draws(self, ids: np.ndarray, draws: list[dr.ModelDraw | None]) -> None:
+        """Write the model draws of simulations ``ids`` (None: the nominal model) into their model fields."""
+        cfg = self.cfg.randomization
+        draws = [dr.nominal_model(cfg, self._nominal_friction) if d is None else d for d in draws]
+        for i, d in zip(ids, draws):
+            self.model_draws[i] = d
+        self._friction[ids[:, None], self.idx.foot_geom_ids, 0] = np.array([[d.foot_friction] for d in draws])
+        self._ipos[ids] = self._nominal_ipos
+        self._ipos[ids, self._torso] = self._nominal_ipos[self._torso] + np.array([d.torso_com_offset for d in draws])
+        self._mass[ids] = self._nominal_mass
+        self._inertia[ids] = self._nominal_inertia
+        if len(self._pi_bodies):
+            # dr.pseudo_inertia's scale, one scalar exp per body as there
+            scale = np.array([[float(np.exp(2.0 * a)) for a in d.pseudo_inertia_alpha] for d in draws])
+            pi = self._pi_bodies
+            self._mass[ids[:, None], pi] = self._nominal_mass[pi] * scale
+            self._inertia[ids[:, None], pi] = self._nominal_inertia[pi] * scale[..., None]
+        self.default_q[ids] = self.nominal_default_q + np.array([d.default_joint_offset for d in draws])
+
+    def _set_reference_states(self, ids: np.ndarray, c: np.ndarray, f: np.ndarray,
+                              states: list[dr.StateDraw | None]) -> None:
+        """Put simulations ``ids`` at the reference state of clip ``c`` frame ``f``, perturbed by ``states`` (None: none)."""
         lib = self.library
-        f = int(min(max(f, 0), lib.num_frames[c] - 1))
+        f = np.minimum(np.maximum(f, 0), lib.num_frames[c] - 1)
         g = lib.offsets[c] + f
-        p = dr.draw_state(rng, self.cfg.reset) if self.train else dr.zero_state()
-        q = np.zeros(self.model.nq)
-        v = np.zeros(self.model.nv)
-        q[:3] = lib.root_pos[g] + p.root_pos
-        q[3:7] = dr.perturb_root_quat(lib.root_quat[g], p.root_rpy)
-        q[self._qadr] = np.clip(lib.joint_pos[g] + p.joint_pos, self.soft_lower, self.soft_upper) if self.train else lib.joint_pos[g]
-        v[:3] = lib.root_lin_vel[g] + p.root_lin_vel
-        v[3:6] = qm.apply_inverse(q[3:7], lib.root_ang_vel[g] + p.root_ang_vel)  # free-joint angular velocity is local
-        v[self._dadr] = lib.joint_vel[g]
-        self.qpos[i] = q
-        self.qvel[i] = v
-        self._warmstart[i] = 0.0  # solver warm start is state too: clear it so a reset forgets the past
-        self._time[i] = 0.0
-        self.ctrl[i] = 0.0
+        n = len(ids)
+        p = dr.stack_states(states if self.train else [dr.zero_state()] * n)
+        q = np.zeros((n, self.model.nq))
+        v = np.zeros((n, self.model.nv))
+        q[:, :3] = lib.root_pos[g] + p.root_pos
+        q[:, 3:7] = dr.perturb_root_quat(lib.root_quat[g], p.root_rpy)
+        q[:, self._qadr] = np.clip(lib.joint_pos[g] + p.joint_pos, self.soft_lower, self.soft_upper) if self.train else lib.joint_pos[g]
+        v[:, :3] = lib.root_lin_vel[g] + p.root_lin_vel
+        v[:, 3:6] = qm.apply_inverse(q[:, 3:7], lib.root_ang_vel[g] + p.root_ang_vel)  # free-joint angular velocity is local
+        v[:, self._dadr] = lib.joint_vel[g]
+        self.qpos[ids] = q
+        self.qvel[ids] = v
+        self._warmstart[ids] = 0.0  # solver warm start is state too: clear it so a reset forgets the past
+        self._time[ids] = 0.0
+        self.ctrl[ids] = 0.0
         if not self.torque_pd:
-            self.ctrl[i, self._act] = q[self._qadr]
-        self.target_q[i] = q[self._qadr]
-        self.clip[i], self.frame[i] = c, f
-        self.action[i] = 0.0
-        self.last_action[i] = 0.0
+            self.ctrl[ids[:, None], self._act] = q[:, self._qadr]
+        self.target_q[ids] = q[:, self._qadr]
+        self.clip[ids], self.frame[ids] = c, f
+        self.action[ids] = 0.0
+        self.last_action[ids] = 0.0
 
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray) -> StepResult:
@@ -270,25 +287,35 @@ class TrackingCore:
     def _advance_clips(self, alive: np.ndarray) -> None:
         """A clip that ends mid-episode: sample another and reset the robot to its reference state."""
         ended = np.nonzero(alive & (self.frame >= self.library.last_frame(self.clip)))[0]
+        if not len(ended):
+            return
+        clips, frames, states = [], [], []
         for i in ended:
             rng = self.rngs[i]
             c, t = self.library.sample_clip_and_time(rng)
-            keep = self.action[i].copy(), self.last_action[i].copy()
-            self._set_reference_state(int(i), c, int(round(t / self.cfg.control_dt)), rng)
-            self.action[i], self.last_action[i] = keep
-        if len(ended):
-            self.batch.forward(ended)
-            self._cache = None
+            clips.append(c)
+            frames.append(int(round(t / self.cfg.control_dt)))
+            states.append(dr.draw_state(rng, self.cfg.reset) if self.train else None)
+        keep = self.action[ended], self.last_action[ended]  # (copies)
+        self._set_reference_states(ended, np.array(clips, dtype=np.int64), np.array(frames, dtype=np.int64), states)
+        self.action[ended], self.last_action[ended] = keep
+        self.batch.forward(ended)
+        self._cache = None
 
     def _pushes(self, alive: np.ndarray) -> None:
         self.push_countdown -= 1
         due = np.nonzero(alive & (self.push_countdown <= 0))[0]
+        if not len(due):
+            return
+        lin, ang = [], []
         for i in due:
             rng = self.rngs[i]
-            lin, ang = dr.draw_push(rng, self.cfg.randomization)
-            self.qvel[i, :3] += lin
-            self.qvel[i, 3:6] += qm.apply_inverse(self.qpos[i, 3:7], ang)
+            dv, dw = dr.draw_push(rng, self.cfg.randomization)
+            lin.append(dv)
+            ang.append(dw)
             self.push_countdown[i] = dr.draw_push_interval(rng, self.cfg.randomization, self.cfg.control_dt)
+        self.qvel[due, :3] += np.array(lin)
+        self.qvel[due, 3:6] += qm.apply_inverse(self.qpos[due, 3:7], np.array(ang))
 
     # ------------------------------------------------------------------ observations
     def draw_noise(self, ids: np.ndarray | None = None) -> np.ndarray | None:

@@ -65,9 +65,14 @@ def zero_state(num_joints: int = 29) -> StateDraw:
     return StateDraw(z, z, z, z, np.zeros(num_joints))
 
 
+def stack_states(states: list[StateDraw]) -> StateDraw:
+    """Several draws as one with a leading batch axis (k, ...)."""
+    return StateDraw(*(np.array([getattr(s, f) for s in states]) for f in ("root_pos", "root_rpy", "root_lin_vel", "root_ang_vel", "joint_pos")))
+
+
 def perturb_root_quat(quat_wxyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:
-    """q' = q_delta(rpy) * q (the perturbation applied in the world frame)."""
-    return qm.multiply(qm.from_euler_xyz(rpy[0], rpy[1], rpy[2]), quat_wxyz)
+    """q' = q_delta(rpy) * q (the perturbation applied in the world frame); broadcasts over leading axes."""
+    return qm.multiply(qm.from_euler_xyz(rpy[..., 0], rpy[..., 1], rpy[..., 2]), quat_wxyz)
 
 
 def draw_push(rng: np.random.Generator, cfg: RandomizationCfg) -> tuple[np.ndarray, np.ndarray]:
