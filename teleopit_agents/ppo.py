@@ -208,7 +208,10 @@ def _xml_sha256() -> str | None:
 
 
 def load_checkpoint(path: Path) -> dict:
-    return torch.load(path, map_location="cpu", weights_only=False)
+    """A training checkpoint, weights-only: a file that holds any other pickled object is refused, naming it."""
+    from teleopit_agents.safe_load import load_checkpoint as safe
+
+    return safe(path)
 
 
 def cfg_from_dict(d: dict) -> TrainCfg:

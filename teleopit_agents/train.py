@@ -47,9 +47,14 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     from teleopit_agents.ppo import cfg_from_dict, load_checkpoint, train
     from teleopit_agents.resume import ResumeRefused
+    from teleopit_agents.safe_load import UnsafePolicyFileError
 
     if args.resume is not None and args.resume.exists():
-        saved = cfg_from_dict(load_checkpoint(args.resume)["cfg"])
+        try:
+            saved = cfg_from_dict(load_checkpoint(args.resume)["cfg"])
+        except UnsafePolicyFileError as exc:
+            print(f"teleopit train: {exc}", file=sys.stderr)
+            return 2
         cfg = apply_overrides(saved, pairs)
         import dataclasses
 

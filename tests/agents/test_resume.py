@@ -73,3 +73,26 @@ def test_a_field_newer_than_the_checkpoint_takes_its_default(trained):
     ck = ppo.load_checkpoint(path)
     del ck["cfg"]["network"]["critic_history"]  # as in a checkpoint written before the field existed
     assert check_resume(ck, cfg, None) == []
+
+
+class _Marker:
+    """Unpickling this writes a file: a checkpoint carrying it must be refused before it runs."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path, capsys):
+    import torch
+
+    from teleopit_agents.train import main
+
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil.pt"
+    torch.save({"cfg": {}, "payload": _Marker(marker)}, evil)
+    assert main(["--resume", str(evil), "--no-progress"]) == 2
+    assert "evil.pt: refused as a checkpoint" in capsys.readouterr().err
+    assert not marker.exists()
