@@ -107,6 +107,7 @@ class TrackingCore:
         self.model_draws: list[dr.ModelDraw | None] = [None] * n
         self._cache: tuple[RobotState, ReferenceFrame] | None = None
         self._clean: tuple[RobotState, np.ndarray, np.ndarray] | None = None  # clean observations of _cache's state
+        self._rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (ids, clean policy, critic) of those envs
         self._noise_buf = np.zeros((n, NOISE_BLOCK, obs_terms.POLICY_DIM))
         self._noise_used = np.full(n, NOISE_BLOCK, dtype=np.int64)
 
@@ -124,23 +125,27 @@ class TrackingCore:
         return not self.cfg.eval
 
     # ------------------------------------------------------------------ state
-    def robot_state(self) -> RobotState:
-        """The measured state of every simulation, from the batch's bound fields."""
+    def robot_state(self, ids: np.ndarray | None = None) -> RobotState:
+        """The measured state of every simulation (or of simulations ``ids``), from the batch's bound fields."""
+        rows = (lambda a: a) if ids is None else (lambda a: a[ids])
         bodies = self._bodies
-        xpos = self.xpos[:, bodies]
-        com = self.subtree_com[:, self._root_body][:, None]
-        ang = self.cvel[:, bodies, :3]
-        lin = self.cvel[:, bodies, 3:] + qm.cross(ang, xpos - com)
-        # (integer-array indexing already copies)
+        xpos = np.take(rows(self.xpos), bodies, axis=1)  # (take and integer indexing copy)
+        cvel = np.take(rows(self.cvel), bodies, axis=1)
+        com = rows(self.subtree_com)[:, self._root_body][:, None]
+        ang = cvel[..., :3].copy()
+        lin = cvel[..., 3:] + qm.cross(ang, xpos - com)
+        qpos, qvel, sensors = rows(self.qpos), rows(self.qvel), rows(self.sensordata)
         return RobotState(
-            joint_pos=self.qpos[:, self._qadr], joint_vel=self.qvel[:, self._dadr],
-            body_pos_w=xpos, body_quat_w=self.xquat[:, bodies], body_lin_vel_w=lin, body_ang_vel_w=ang,
-            base_lin_vel_b=self.sensordata[:, self._velocimeter].copy(), base_ang_vel_b=self.sensordata[:, self._gyro].copy(),
-            pelvis_quat_w=self.qpos[:, 3:7].copy(), last_action=self.last_action.copy(), default_joint_pos=self.default_q.copy(),
+            joint_pos=qpos[:, self._qadr], joint_vel=qvel[:, self._dadr],
+            body_pos_w=xpos, body_quat_w=np.take(rows(self.xquat), bodies, axis=1), body_lin_vel_w=lin, body_ang_vel_w=ang,
+            base_lin_vel_b=sensors[:, self._velocimeter].copy(), base_ang_vel_b=sensors[:, self._gyro].copy(),
+            pelvis_quat_w=qpos[:, 3:7].copy(), last_action=rows(self.last_action).copy(), default_joint_pos=rows(self.default_q).copy(),
         )
 
-    def reference(self) -> ReferenceFrame:
-        return self.library.frame(self.clip, self.frame)
+    def reference(self, ids: np.ndarray | None = None) -> ReferenceFrame:
+        if ids is None:
+            return self.library.frame(self.clip, self.frame)
+        return self.library.frame(self.clip[ids], self.frame[ids])
 
     def time_s(self) -> np.ndarray:
         return self.frame * self.cfg.control_dt
@@ -176,6 +181,7 @@ class TrackingCore:
             self.batch.set_const(ids)
             self.batch.forward(ids)
         self._cache = None
+        self._rows = None
 
     def _apply_model_draw(self, i: int, draw: dr.ModelDraw | None) -> None:
         self._apply_model_draws(np.array([i], dtype=np.int64), [draw])
@@ -244,6 +250,7 @@ class TrackingCore:
         self.frame += 1
         self.episode_step += 1
         self._cache = None
+        self._rows = None
         robot, ref = self._current()
         terms = self._rewards(robot, ref, action)
         reward = sum(terms.values())
@@ -301,6 +308,7 @@ class TrackingCore:
         self.action[ended], self.last_action[ended] = keep
         self.batch.forward(ended)
         self._cache = None
+        self._rows = None
 
     def _pushes(self, alive: np.ndarray) -> None:
         self.push_countdown -= 1
@@ -327,13 +335,20 @@ class TrackingCore:
             return None
         ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
         out = np.zeros((self.num_envs, obs_terms.POLICY_DIM))
+        out[ids] = self._noise_rows(ids)
+        return out
+
+    def _noise_rows(self, ids: np.ndarray) -> np.ndarray | None:
+        """(len(ids), 167): the next noise row of each env ``ids`` (None in eval mode)."""
+        if not self.train:
+            return None
         # Draws come in blocks of NOISE_BLOCK rows per env (one generator call each), used in order.
         for i in ids[self._noise_used[ids] >= NOISE_BLOCK]:
             self._noise_buf[i] = self.rngs[i].uniform(-1.0, 1.0, (NOISE_BLOCK, obs_terms.POLICY_DIM))
             self._noise_used[i] = 0
-        out[ids] = self._noise_buf[ids, self._noise_used[ids]]
+        rows = self._noise_buf[ids, self._noise_used[ids]]
         self._noise_used[ids] += 1
-        return out
+        return rows
 
     def _current(self) -> tuple[RobotState, ReferenceFrame]:
         """State and reference as the policy sees them now (cached until the next step or reset)."""
@@ -359,6 +374,26 @@ class TrackingCore:
         """Another, independently noised, actor observation of the current state (for the history)."""
         policy, _ = self._clean_observations()
         return obs_terms.add_noise(policy, self.draw_noise(ids), self.cfg.noise)
+
+    def _clean_rows(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(clean policy, critic) of envs ``ids`` alone: the rows of :meth:`_clean_observations`, computed for those only."""
+        if self._rows is None or not np.array_equal(self._rows[0], ids):
+            robot, ref = self.robot_state(ids), self.reference(ids)
+            robot.last_action = self.action[ids]  # as _current()
+            self._rows = (ids.copy(), *obs_terms.clean_observations(robot, ref))
+        return self._rows[1], self._rows[2]
+
+    def observation_rows(self, ids: np.ndarray) -> dict[str, np.ndarray]:
+        """``observations(ids)``'s rows ``ids`` (len(ids), D), computed for those envs only (after a partial reset)."""
+        ids = np.asarray(ids, dtype=np.int64)
+        policy, critic = self._clean_rows(ids)
+        return {"policy": obs_terms.add_noise(policy, self._noise_rows(ids), self.cfg.noise), "critic": critic.copy()}
+
+    def noisy_policy_rows(self, ids: np.ndarray) -> np.ndarray:
+        """``noisy_policy_observation(ids)``'s rows ``ids``, computed for those envs only."""
+        ids = np.asarray(ids, dtype=np.int64)
+        policy, _ = self._clean_rows(ids)
+        return obs_terms.add_noise(policy, self._noise_rows(ids), self.cfg.noise)
 
     def infos(self, result: StepResult | None = None) -> dict[str, np.ndarray]:
         info = {

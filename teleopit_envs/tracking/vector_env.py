@@ -59,11 +59,13 @@ class G1TrackVectorEnv(VectorEnv):
         time = None if time is None else np.broadcast_to(np.asarray(time, dtype=float), (n,))[ids]
         self.core.reset(ids, clip, time, initial=self._first_reset)
         self._first_reset = False
-        obs = self.core.observations(ids)
-        if self._last_obs is not None:  # envs that were not reset keep their last observation
-            for k in obs:
-                obs[k][~mask] = self._last_obs[k][~mask]
-        self._last_obs = {k: v.copy() for k, v in obs.items()}
+        if self._last_obs is None:
+            obs = self.core.observations(ids)
+            self._last_obs = {k: v.copy() for k, v in obs.items()}
+        else:  # envs that were not reset keep their last observation; the reset ones' rows are computed alone
+            for k, v in self.core.observation_rows(ids).items():
+                self._last_obs[k][ids] = v
+            obs = {k: v.copy() for k, v in self._last_obs.items()}
         return obs, self.core.infos(None)
 
     def step(self, actions):
@@ -74,6 +76,9 @@ class G1TrackVectorEnv(VectorEnv):
 
     def noisy_policy_observation(self, ids: np.ndarray | None = None) -> np.ndarray:
         return self.core.noisy_policy_observation(ids)
+
+    def noisy_policy_rows(self, ids: np.ndarray) -> np.ndarray:
+        return self.core.noisy_policy_rows(ids)
 
     def render(self):
         return None
@@ -99,7 +104,14 @@ class VectorHistoryObservation(VectorWrapper):
         if self._policy is None:
             mask = np.ones(n, bool)
         ids = np.arange(n) if mask is None else np.nonzero(mask)[0]
-        row = self.env.unwrapped.noisy_policy_observation(ids)
+        base = self.env.unwrapped
+        if self._policy is not None and mask is not None and hasattr(base, "noisy_policy_rows"):
+            # a partial reset: only the reset envs' rows are needed (the same draws as the full observation's)
+            rows = base.noisy_policy_rows(ids)
+            self._policy[ids] = np.repeat(rows[:, None], self.length, axis=1)
+            self._critic[ids] = np.repeat(obs["critic"][ids][:, None], self.length, axis=1)
+            return {**obs, "policy_history": self._policy.copy(), "critic_history": self._critic.copy()}
+        row = base.noisy_policy_observation(ids)
         if self._policy is None:
             self._policy = np.zeros((n, self.length, row.shape[-1]), np.float32)
             self._critic = np.zeros((n, self.length, obs["critic"].shape[-1]), np.float32)
