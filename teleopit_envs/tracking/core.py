@@ -270,17 +270,13 @@ class TrackingCore:
     def _rewards(self, robot: RobotState, ref: ReferenceFrame, action: np.ndarray) -> dict[str, np.ndarray]:
         rc = self.cfg.rewards
         dt = self.cfg.control_dt
-        re = rw.reanchor_reference(robot, ref)
-        errors = {
-            "anchor_pos": rw.anchor_pos_error(robot, ref), "anchor_ori": rw.anchor_ori_error(robot, ref),
-            "anchor_lin_vel": rw.anchor_lin_vel_error(robot, ref), "anchor_ang_vel": rw.anchor_ang_vel_error(robot, ref),
-            "body_pos": rw.body_pos_error(robot, ref, re), "body_ori": rw.body_ori_error(robot, ref, re),
-            "body_lin_vel": rw.body_lin_vel_error(robot, ref), "body_ang_vel": rw.body_ang_vel_error(robot, ref),
-            "joint_pos": rw.joint_pos_error(robot, ref), "joint_vel": rw.joint_vel_error(robot, ref),
-            "wrist_palm": rw.wrist_palm_error(robot, ref, re),
-        }
+        errors = rw.tracking_errors(robot, ref)  # = the rw.*_error functions, shared work done once
         kernels = rc.tracking_terms()
-        terms = {k: kernels[k].weight * rw.exp_kernel(e, kernels[k].sigma) * dt for k, e in errors.items()}
+        # weight * exp_kernel(e, sigma) * dt of every term in one exp call (the same element-wise operations)
+        weight = np.array([[kernels[k].weight] for k in errors])
+        sigma2 = np.array([[kernels[k].sigma * kernels[k].sigma] for k in errors])
+        weighted = weight * np.exp(-np.stack(list(errors.values())) / sigma2) * dt
+        terms = dict(zip(errors, weighted))
         contact = self.sensordata[:, self._self_contact].reshape(self.num_envs, SELF_CONTACT_SLOTS, 4)
         force = np.linalg.norm(contact[:, :, 1:], axis=-1) * (contact[:, :, 0] > 0)
         ankle_qacc = self.qacc[:, self.idx.ankle_dof_adr]

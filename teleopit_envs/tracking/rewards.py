@@ -96,6 +96,44 @@ def wrist_palm_error(robot: RobotState, ref: ReferenceFrame, reanchored=None) ->
     return np.mean(np.sum(err**2, axis=-1), axis=-1)
 
 
+TRACKING_ERRORS = ("anchor_pos", "anchor_ori", "anchor_lin_vel", "anchor_ang_vel", "body_pos", "body_ori", "body_lin_vel",
+                   "body_ang_vel", "joint_pos", "joint_vel", "wrist_palm")
+
+
+def tracking_errors(robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
+    """Every tracking error above (name -> (N,)), in :data:`TRACKING_ERRORS` order, with the shared work done once.
+
+    The same element-wise operations and reductions as the separate functions (squared norms of all
+    3-vectors in one reduction, all geodesic angles in one call, both sets of palm points in one rotation),
+    so the values are identical; tests check it against each function.
+    """
+    pos, quat = reanchor_reference(robot, ref)
+    hands = list(HAND_INDICES)
+    palm_q = np.concatenate((quat[:, hands], robot.body_quat_w[:, hands]), axis=1)  # (N, 4, 4): reanchored, robot
+    palm_p = np.concatenate((pos[:, hands], robot.body_pos_w[:, hands]), axis=1) + qm.apply(palm_q, _PALM_OFFSETS_2)
+    a = ANCHOR_INDEX
+    diff = np.concatenate((
+        (ref.anchor_pos_w - robot.anchor_pos_w)[:, None], (ref.anchor_lin_vel_w - robot.body_lin_vel_w[:, a])[:, None],
+        (ref.anchor_ang_vel_w - robot.body_ang_vel_w[:, a])[:, None], pos - robot.body_pos_w,
+        ref.body_lin_vel_w - robot.body_lin_vel_w, ref.body_ang_vel_w - robot.body_ang_vel_w, palm_p[:, :2] - palm_p[:, 2:],
+    ), axis=1)
+    sq = np.sum(diff**2, axis=-1)  # (N, 3 + 3 * 14 + 2)
+    nb = robot.body_pos_w.shape[1]
+    b0, b1, b2, b3 = 3, 3 + nb, 3 + 2 * nb, 3 + 3 * nb
+    angle = qm.geodesic_angle(np.concatenate((ref.anchor_quat_w[:, None], quat), axis=1),
+                              np.concatenate((robot.anchor_quat_w[:, None], robot.body_quat_w), axis=1))
+    return {
+        "anchor_pos": sq[:, 0], "anchor_ori": angle[:, 0] ** 2, "anchor_lin_vel": sq[:, 1], "anchor_ang_vel": sq[:, 2],
+        "body_pos": np.mean(sq[:, b0:b1], axis=-1), "body_ori": np.mean(angle[:, 1:] ** 2, axis=-1),
+        "body_lin_vel": np.mean(sq[:, b1:b2], axis=-1), "body_ang_vel": np.mean(sq[:, b2:b3], axis=-1),
+        "joint_pos": joint_pos_error(robot, ref), "joint_vel": joint_vel_error(robot, ref),
+        "wrist_palm": np.mean(sq[:, b3:], axis=-1),
+    }
+
+
+_PALM_OFFSETS_2 = np.concatenate((PALM_OFFSETS, PALM_OFFSETS))[None]  # (1, 4, 3)
+
+
 def action_rate(action: np.ndarray, last_action: np.ndarray) -> np.ndarray:
     """sum_j (a_t - a_{t-1})^2."""
     return np.sum((action - last_action) ** 2, axis=-1)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from teleopit_envs.tracking import observations as obs_terms
+from teleopit_envs.tracking import rewards as rw
 from teleopit_envs.tracking.factory import make_g1track_vector
 
 
@@ -97,6 +98,14 @@ def test_fused_terms_equal_the_term_functions():
     assert np.array_equal(policy, obs_terms.compute(obs_terms.POLICY_TERMS, robot, ref))
     assert np.array_equal(critic, obs_terms.compute(obs_terms.CRITIC_TERMS, robot, ref))
     assert policy.dtype == critic.dtype == np.float32
+    # The rewards' fused errors, against each error function.
+    errors = rw.tracking_errors(robot, ref)
+    assert tuple(errors) == rw.TRACKING_ERRORS
+    re = rw.reanchor_reference(robot, ref)
+    for name in rw.TRACKING_ERRORS:
+        fn = getattr(rw, f"{name}_error")
+        want = fn(robot, ref, re) if name in ("body_pos", "body_ori", "wrist_palm") else fn(robot, ref)
+        assert np.array_equal(errors[name], want), name
 
 
 if __name__ == "__main__":  # print the summaries (to re-pin deliberately after an intended MDP change)
