@@ -19,7 +19,7 @@ from teleopit_envs.tracking.core import TrackingCore
 from teleopit_envs.tracking.env import action_space, observation_space, resolve_cfg
 from teleopit_envs.tracking.rewind import rewind_decision
 from teleopit_envs.tracking.terminations import CAUSES
-from teleopit_envs.tracking.wrappers import _with_history_space, push_history
+from teleopit_envs.tracking.wrappers import _with_history_space
 
 
 class G1TrackVectorEnv(VectorEnv):
@@ -88,15 +88,23 @@ class G1TrackVectorEnv(VectorEnv):
 
 
 class VectorHistoryObservation(VectorWrapper):
-    """The vector version of :class:`~teleopit_envs.tracking.wrappers.HistoryObservation` (same :func:`push_history`)."""
+    """The vector version of :class:`~teleopit_envs.tracking.wrappers.HistoryObservation` (the rows :func:`push_history` gives)."""
 
     def __init__(self, env: VectorEnv, length: int = 10):
         super().__init__(env)
         self.length = length
         self.single_observation_space = _with_history_space(env.single_observation_space, length)
         self.observation_space = batch_space(self.single_observation_space, env.num_envs)
+        # Ring buffers (N, L, D): slot (head + j) % L holds the j-th oldest row, so a step writes one row and the
+        # returned history (oldest first, as push_history orders it) is the one copy that rolls the ring.
         self._policy = None
         self._critic = None
+        self._head = 0
+
+    def _histories(self) -> dict[str, np.ndarray]:
+        h = self._head
+        return {"policy_history": np.concatenate((self._policy[:, h:], self._policy[:, :h]), axis=1),
+                "critic_history": np.concatenate((self._critic[:, h:], self._critic[:, :h]), axis=1)}
 
     def _update(self, obs: dict[str, np.ndarray], mask: np.ndarray | None) -> dict[str, np.ndarray]:
         """Push the current frame into the histories; ``mask`` = envs just reset (None = a step: all envs)."""
@@ -107,21 +115,25 @@ class VectorHistoryObservation(VectorWrapper):
         base = self.env.unwrapped
         if self._policy is not None and mask is not None and hasattr(base, "noisy_policy_rows"):
             # a partial reset: only the reset envs' rows are needed (the same draws as the full observation's)
-            rows = base.noisy_policy_rows(ids)
-            self._policy[ids] = np.repeat(rows[:, None], self.length, axis=1)
-            self._critic[ids] = np.repeat(obs["critic"][ids][:, None], self.length, axis=1)
-            return {**obs, "policy_history": self._policy.copy(), "critic_history": self._critic.copy()}
-        row = base.noisy_policy_observation(ids)
-        if self._policy is None:
-            self._policy = np.zeros((n, self.length, row.shape[-1]), np.float32)
-            self._critic = np.zeros((n, self.length, obs["critic"].shape[-1]), np.float32)
-        if mask is None:
-            self._policy = push_history(self._policy, row)
-            self._critic = push_history(self._critic, obs["critic"])
-        else:  # only the reset envs restart their history; the others keep theirs, unshifted
-            self._policy[mask] = np.repeat(row[mask][:, None], self.length, axis=1)
-            self._critic[mask] = np.repeat(obs["critic"][mask][:, None], self.length, axis=1)
-        return {**obs, "policy_history": self._policy.copy(), "critic_history": self._critic.copy()}
+            row = base.noisy_policy_rows(ids)
+            critic = obs["critic"][ids]
+        else:
+            row = base.noisy_policy_observation(ids)
+            critic = obs["critic"]
+            if self._policy is None:
+                self._policy = np.zeros((n, self.length, row.shape[-1]), np.float32)
+                self._critic = np.zeros((n, self.length, obs["critic"].shape[-1]), np.float32)
+                self._head = 0
+            if mask is not None:
+                row, critic = row[mask], critic[mask]
+        if mask is None:  # push_history: the oldest row goes, the new one is newest
+            self._policy[:, self._head] = row
+            self._critic[:, self._head] = critic
+            self._head = (self._head + 1) % self.length
+        else:  # only the reset envs restart their history (every row = this frame); the others keep theirs
+            self._policy[ids] = row[:, None]
+            self._critic[ids] = critic[:, None]
+        return {**obs, **self._histories()}
 
     def reset(self, *, seed=None, options=None):
         obs, info = self.env.reset(seed=seed, options=options)

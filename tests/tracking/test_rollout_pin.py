@@ -57,9 +57,9 @@ def _summary(r: dict[str, np.ndarray]) -> dict[str, float]:
 
 
 # Train mode with frequent pushes, short episodes, and three envs started just before their clip's end.
-TRAIN = dict(n=8, eval_=False, options={"clip": [0, 1, -1, -1, 4, -1, 3, -1], "time": [10.9, 10.44, -1, -1, 12.14, -1, -1, -1]},
-             randomization__push_interval_s=(0.1, 0.3), episode_length_s=0.6)
-EVAL = dict(n=4, eval_=True, options=None, episode_length_s=0.6)
+TRAIN = {"n": 8, "eval_": False, "options": {"clip": [0, 1, -1, -1, 4, -1, 3, -1], "time": [10.9, 10.44, -1, -1, 12.14, -1, -1, -1]},
+             "randomization__push_interval_s": (0.1, 0.3), "episode_length_s": 0.6}
+EVAL = {"n": 4, "eval_": True, "options": None, "episode_length_s": 0.6}
 
 EXPECTED = {
     "train": {"reward": -582.4890240352144, "reward_abs": 29.06443439300356, "policy": 46625.05410234753,
