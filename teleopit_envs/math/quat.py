@@ -129,7 +129,8 @@ def angle(q: np.ndarray) -> np.ndarray:
 
 def geodesic_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between two orientations, ``2 acos |<a, b>|`` in [0, pi] (...,)."""
-    dot = np.abs(np.sum(a * b, axis=-1))
+    p = a * b
+    dot = np.abs(p[..., 0] + p[..., 1] + p[..., 2] + p[..., 3])  # = np.sum(p, axis=-1) (sequential for 4 terms), faster
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
 
 

@@ -278,7 +278,8 @@ class TrackingCore:
         weighted = weight * np.exp(-np.stack(list(errors.values())) / sigma2) * dt
         terms = dict(zip(errors, weighted))
         contact = self.sensordata[:, self._self_contact].reshape(self.num_envs, SELF_CONTACT_SLOTS, 4)
-        force = np.linalg.norm(contact[:, :, 1:], axis=-1) * (contact[:, :, 0] > 0)
+        f2 = contact[:, :, 1:] * contact[:, :, 1:]
+        force = np.sqrt(f2[..., 0] + f2[..., 1] + f2[..., 2]) * (contact[:, :, 0] > 0)  # = np.linalg.norm(axis=-1)'s sum
         ankle_qacc = self.qacc[:, self.idx.ankle_dof_adr]
         terms["survival"] = np.full(self.num_envs, rc.survival * dt)
         terms["action_rate"] = rc.action_rate * rw.action_rate(action, self.last_action) * dt

@@ -117,7 +117,8 @@ def tracking_errors(robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndar
         (ref.anchor_ang_vel_w - robot.body_ang_vel_w[:, a])[:, None], pos - robot.body_pos_w,
         ref.body_lin_vel_w - robot.body_lin_vel_w, ref.body_ang_vel_w - robot.body_ang_vel_w, palm_p[:, :2] - palm_p[:, 2:],
     ), axis=1)
-    sq = np.sum(diff**2, axis=-1)  # (N, 3 + 3 * 14 + 2)
+    d2 = diff**2
+    sq = d2[..., 0] + d2[..., 1] + d2[..., 2]  # (N, 3 + 3 * 14 + 2): np.sum(d2, axis=-1)'s sequential sum, without its slow short-axis loop
     nb = robot.body_pos_w.shape[1]
     b0, b1, b2, b3 = 3, 3 + nb, 3 + 2 * nb, 3 + 3 * nb
     angle = qm.geodesic_angle(np.concatenate((ref.anchor_quat_w[:, None], quat), axis=1),

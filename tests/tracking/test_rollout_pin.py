@@ -108,6 +108,17 @@ def test_fused_terms_equal_the_term_functions():
         assert np.array_equal(errors[name], want), name
 
 
+def test_short_axis_sums_are_sequential():
+    """The fused terms write np.sum / np.linalg.norm over 3- and 4-long axes as explicit left-to-right sums: the same
+    order numpy's reduction uses there (checked on values where the order shows), so the values are identical."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(20000, 4)) * 10.0 ** rng.integers(-8, 8, (20000, 4))
+    assert np.array_equal(np.sum(x, axis=-1), x[:, 0] + x[:, 1] + x[:, 2] + x[:, 3])
+    assert np.array_equal(np.sum(x[:, :3], axis=-1), x[:, 0] + x[:, 1] + x[:, 2])
+    s = x[:, 1:] * x[:, 1:]
+    assert np.array_equal(np.linalg.norm(x[:, 1:], axis=-1), np.sqrt(s[:, 0] + s[:, 1] + s[:, 2]))
+
+
 if __name__ == "__main__":  # print the summaries (to re-pin deliberately after an intended MDP change)
     for name, kw in (("train", TRAIN), ("eval", EVAL)):
         kw = dict(kw)
