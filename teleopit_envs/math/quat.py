@@ -185,8 +185,10 @@ def gravity_in_frame(q: np.ndarray) -> np.ndarray:
 
 def tilt_angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Angle between the gravity directions seen in frames ``a`` and ``b`` (... ,): roll/pitch only."""
-    ga, gb = gravity_in_frame(a), gravity_in_frame(b)
-    return np.arccos(np.clip(np.sum(ga * gb, axis=-1), -1.0, 1.0))
+    a, b = np.broadcast_arrays(a, b)
+    g = gravity_in_frame(np.stack((a, b)))  # both frames in one rotation (the same element-wise operations)
+    p = g[0] * g[1]
+    return np.arccos(np.clip(p[..., 0] + p[..., 1] + p[..., 2], -1.0, 1.0))  # = np.sum(p, axis=-1), sequential
 
 
 def slerp(a: np.ndarray, b: np.ndarray, t: np.ndarray) -> np.ndarray:

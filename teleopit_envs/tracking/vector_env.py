@@ -156,9 +156,8 @@ class VectorRewindReset(VectorWrapper):
 
     def step(self, actions):
         obs, reward, terminated, truncated, info = self.env.step(actions)
-        for i in range(self.num_envs):
-            if terminated[i] or truncated[i]:
-                self._last[i] = (bool(terminated[i]), bool(truncated[i]), int(info["clip_index"][i]), float(info["clip_time"][i]))
+        for i in np.nonzero(np.asarray(terminated) | np.asarray(truncated))[0]:
+            self._last[i] = (bool(terminated[i]), bool(truncated[i]), int(info["clip_index"][i]), float(info["clip_time"][i]))
         return obs, reward, terminated, truncated, info
 
     def reset(self, *, seed=None, options=None):
