@@ -198,15 +198,10 @@ def all_terms(r: RobotState, f: ReferenceFrame) -> dict[str, np.ndarray]:
 def clean_observations(robot: RobotState, ref: ReferenceFrame) -> tuple[np.ndarray, np.ndarray]:
     """(policy without noise, critic): equal to ``compute(POLICY_TERMS, ...)``, ``compute(CRITIC_TERMS, ...)``."""
     vals = all_terms(robot, ref)
-    out = []
-    for terms in (POLICY_TERMS, CRITIC_TERMS):
-        obs = np.empty((robot.joint_pos.shape[0], sum(t[2] for t in terms)), np.float32)
-        i = 0
-        for name, _, size, _ in terms:
-            obs[:, i:i + size] = vals[name]  # float64 -> float32, as compute()'s astype
-            i += size
-        out.append(obs)
-    return out[0], out[1]
+    # (float64 -> float32 in the concatenation: the same rounding as compute()'s astype)
+    policy = np.concatenate([vals[name] for name, _, _, _ in POLICY_TERMS], axis=1, dtype=np.float32)
+    critic = np.concatenate([vals[name] for name, _, _, _ in CRITIC_TERMS], axis=1, dtype=np.float32)
+    return policy, critic
 
 
 def add_noise(clean: np.ndarray, noise_unit: np.ndarray | None, noise: NoiseCfg | None) -> np.ndarray:
