@@ -7,7 +7,8 @@ MPJPE, env-steps done, env-steps/s, the training curve (env-steps, episode lengt
 the load the run was under (other processes' CPU at start and end, and sampled while it trained).
 
 Variants are compared by running it once per variant with ``field=value`` overrides on the same machine on
-the same day, one change at a time, e.g.::
+the same day, one change at a time (``--resume CKPT`` starts every arm from the same checkpoint instead, for
+variants that keep the network), e.g.::
 
     teleopit bench learn --minutes 20 --out out/learn/base
     teleopit bench learn --minutes 20 --out out/learn/kl002 ppo.desired_kl=0.02
@@ -49,17 +50,18 @@ def evaluate_val(policy_path: Path, spec: str, split: str, stride_s: float, max_
 
 
 def run(minutes: float, config: str, overrides: list[str], out: Path, spec: str, split: str, stride_s: float,
-        max_windows: int | None = None) -> dict:
+        max_windows: int | None = None, resume: Path | None = None) -> dict:
     from teleopit_agents import ppo
     from teleopit_agents.config import apply_overrides, preset
     from teleopit_agents.export import export
 
-    cfg = apply_overrides(preset(config), overrides)
+    base = ppo.cfg_from_dict(ppo.load_checkpoint(resume)["cfg"]) if resume is not None else preset(config)
+    cfg = apply_overrides(base, overrides)
     cfg = dataclasses.replace(cfg, log_dir=str(out / "run"), checkpoint_every=10**9)
     start = machine.snapshot()
     with OthersMonitor() as others:
         t0 = time.perf_counter()
-        last = ppo.train(cfg, progress=False, max_wall_s=60.0 * minutes)
+        last = ppo.train(cfg, resume=resume, progress=False, max_wall_s=60.0 * minutes)
         train_s = time.perf_counter() - t0
     paths = export(out / "run" / "checkpoint.pt", out / "policy", formats=("torchscript",))
     t1 = time.perf_counter()
@@ -69,7 +71,7 @@ def run(minutes: float, config: str, overrides: list[str], out: Path, spec: str,
     rows = curve(out / "run" / "progress.csv")
     steps_per_s = (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"]) if len(rows) > 1 else None
     return {
-        "config": config, "overrides": overrides, "budget_minutes": minutes,
+        "config": config, "resumed_from": str(resume) if resume else None, "overrides": overrides, "budget_minutes": minutes,
         "env_steps": int(last.get("env_steps", 0)), "iterations": int(last.get("iteration", 0)),
         "train_wall_s": train_s, "env_steps_per_s": steps_per_s, "eval_wall_s": eval_s,
         "val": {"spec": spec, "split": split, "stride_s": stride_s, "windows": summary["windows"],
@@ -91,12 +93,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="val")
     p.add_argument("--stride", type=float, default=2.5, help="seconds between window starts")
     p.add_argument("--max-windows", type=int, default=None, help="first N windows only (smoke runs)")
+    p.add_argument("--resume", type=Path, default=None,
+                   help="start from this checkpoint instead of from scratch (variants that keep the network: the "
+                        "campaign's next M minutes under each)")
     p.add_argument("overrides", nargs="*", help="field=value, e.g. ppo.desired_kl=0.02 num_envs=512")
     args = p.parse_args(argv)
     if args.minutes <= 0:
         p.error(f"--minutes must be > 0, got {args.minutes}")
     args.out.mkdir(parents=True, exist_ok=True)
-    result = run(args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows)
+    result = run(args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows,
+                 args.resume)
     (args.out / "learn.json").write_text(json.dumps(result, indent=2))
     v = result["val"]
     print(f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps']:,} env-steps in "
