@@ -3,6 +3,11 @@
 Example::
 
     OPENBLAS_NUM_THREADS=1 teleopit bench hands --hands all --methods ours,mink --out out/hands
+    OPENBLAS_NUM_THREADS=1 teleopit bench hands --hands paper --out out/paper
+
+``--hands paper``: the paper's six hands, ``ours`` on each and the two ablations on L20, one
+untimed warm-up pass over the recording; also writes ``paper_tables.md`` (the paper's three
+tables, published rows from ``paper_tables.json`` beside ours, ratio per cell).
 """
 
 from __future__ import annotations
@@ -36,9 +41,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--side", choices=("right", "left"), default=None,
                    help="which human hand of a recording that carries both (.mcap sessions; default "
                         "right); a hand of the other side follows it mirrored (keypoints.match_side)")  # fmt: skip
-    p.add_argument("--hands", default="all", help=f"'all' or a comma list of {list_hands()}")
-    p.add_argument("--methods", default="ours,ours-no-dist,ours-no-frame,mink",
-                   help=f"comma list of {list(METHODS)}")  # fmt: skip
+    p.add_argument("--hands", default="all",
+                   help=f"'all', 'paper' (the paper's six hands and tables) or a comma list of {list_hands()}")  # fmt: skip
+    p.add_argument("--methods", default=None,
+                   help=f"comma list of {list(METHODS)} (default ours,ours-no-dist,ours-no-frame,mink; "
+                        "with --hands paper: ours, plus the ablations on L20)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames")
     p.add_argument("--stride", type=int, default=1, help="use every S-th frame")
@@ -47,6 +54,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--landmark-ema", type=float, default=None, help="input EMA weight (ref. 0.65)")
     p.add_argument("--output-ema", type=float, default=None, help="output EMA weight (ref. 0.92)")
     p.add_argument("--distance-scale", type=float, default=1.0, help="rho_hat = s * d_human")
+    p.add_argument("--pinch-radius", type=float, default=None, help="activation radius (m; ref. 0.04)")
+    p.add_argument("--pinch-ema", type=float, default=None, help="activation EMA weight (ref. 0.3)")
+    p.add_argument("--pinch-weight-scale", type=float, default=1.0, help="multiply the four pinch weights")
+    p.add_argument("--smoothing", type=float, default=None, help="lambda of the smoothing term (ref. 1e-3)")
+    p.add_argument("--warmup", default=None,
+                   help=f"untimed warm-up: a frame count or 'pass' (whole recording); default {30}, 'pass' with --hands paper")  # fmt: skip
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     return p
 
@@ -54,7 +67,18 @@ def build_parser() -> argparse.ArgumentParser:
 def bench_hands_main(argv: list[str] | None = None) -> int:
     """Entry point of ``teleopit bench hands``; returns the exit status."""
     args = build_parser().parse_args(argv)
-    from teleopit_envs.hands.bench import prepare_frames, run_benchmark, save_results
+    from dataclasses import replace
+
+    from teleopit_envs.hands.bench import (
+        PAPER_ABLATION_HAND,
+        PAPER_HANDS,
+        PAPER_METHODS,
+        WARMUP_FRAMES,
+        load_paper_tables,
+        prepare_frames,
+        run_benchmark,
+        save_results,
+    )  # fmt: skip
     from teleopit_envs.hands.model import load_hand
     from teleopit_envs.hands.objective import ObjectiveWeights
     from teleopit_envs.hands.recordings import RecordingError, load_recording
@@ -64,13 +88,34 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     try:
         rec_path = args.recording or paths.require_data("hand_recordings/human_joint_right.pkl")
         rec = load_recording(rec_path, side=args.side)
-        names = list_hands() if args.hands == "all" else [h.strip() for h in args.hands.split(",") if h.strip()]
+        paper_mode = args.hands == "paper"
+        if paper_mode:
+            names = list(PAPER_HANDS.values())
+        elif args.hands == "all":
+            names = list_hands()
+        else:
+            names = [h.strip() for h in args.hands.split(",") if h.strip()]
         hands = [load_hand(n) for n in names]
-        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+        default = "ours" if paper_mode else "ours,ours-no-dist,ours-no-frame,mink"
+        methods = [m.strip() for m in (args.methods or default).split(",") if m.strip()]
         bad = [m for m in methods if m not in METHODS]
         if bad:
             raise ValueError(f"unknown method(s) {bad}; valid: {list(METHODS)}")
+        methods_for = None
+        if paper_mode:
+            methods_for = {PAPER_ABLATION_HAND: [*methods, *(m for m in PAPER_METHODS if m not in methods)]}
+        warmup: int | str = args.warmup or ("pass" if paper_mode else WARMUP_FRAMES)
+        if warmup != "pass":
+            warmup = int(warmup)
         weights = ObjectiveWeights(distance_scale=args.distance_scale)
+        base = ObjectiveWeights()
+        weights = replace(
+            weights,
+            pinch=tuple(w * args.pinch_weight_scale for w in base.pinch),
+            pinch_radius=args.pinch_radius if args.pinch_radius is not None else base.pinch_radius,
+            pinch_ema=args.pinch_ema if args.pinch_ema is not None else base.pinch_ema,
+            smoothing=args.smoothing if args.smoothing is not None else base.smoothing,
+        )
         settings = SolverSettings(max_iter=args.max_iter, ftol=args.ftol,
                                   landmark_ema=args.landmark_ema, output_ema=args.output_ema)  # fmt: skip
     except (HandConfigError, RecordingError, paths.DataNotFoundError, ValueError) as err:
@@ -79,12 +124,13 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     kp = rec.keypoints[:: args.stride][: args.max_frames]
     side_note = f"{rec.side} hand" if rec.side else "side not recorded: fed as it is"
     print(f"{rec.source}: {len(kp)} frames ({rec.num_bad} bad frames held; {side_note}); {thread_note}")
-    results, solutions = run_benchmark(hands, methods, kp, weights, settings, human_side=rec.side)
+    results, solutions = run_benchmark(hands, methods, kp, weights, settings, human_side=rec.side,
+                                       warmup=warmup, methods_for=methods_for)  # fmt: skip
     results["settings"]["recording"] = str(rec.source)
     results["settings"]["bad_frames_held"] = rec.num_bad
     results["settings"]["threads"] = thread_note
     results["settings"]["command"] = "teleopit bench hands " + " ".join(argv if argv is not None else sys.argv[1:])
-    save_results(args.out, results)
+    save_results(args.out, results, load_paper_tables() if paper_mode else False)
     if not args.no_plots:
         from teleopit_envs.hands.kinematics import HandKinematics
         from teleopit_envs.hands.plots import plot_bars, plot_pose_strip
@@ -94,7 +140,8 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
         if ours:
             frames_w, _ = prepare_frames(kp)
             plot_pose_strip(frames_w, ours, {n: solutions[n]["ours"] for n in ours}, args.out)
-    print(f"wrote {args.out / 'results.json'} and {args.out / 'tables.md'}")
+    extra = f" and {args.out / 'paper_tables.md'}" if paper_mode else ""
+    print(f"wrote {args.out / 'results.json'} and {args.out / 'tables.md'}{extra}")
     return 0
 
 
