@@ -8,7 +8,7 @@ import sys
 #: subcommand -> (module, function, one-line help). Nested commands use "a b".
 COMMANDS: dict[str, tuple[str, str, str]] = {
     "demo": ("teleopit.demo", "main", "the main job: PD replay of a clip on the simulated G1 -> MP4"),
-    "data inspect": ("teleopit_envs.motion.inspect", "main", "print a motion file's facts; exit 1 if it is refused"),
+    "data inspect": ("teleopit_envs.motion.inspect", "main", "print a motion file's facts; exit 2 if it is refused"),
     "bench env": ("benchmarks.bench_env", "main", "tracking-env throughput vs the physics ceiling"),
     "bench hands": ("teleopit_envs.hands.cli", "bench_hands_main", "hand retargeting comparison on a recording"),
     "hands from-video": ("teleopit_envs.hands.cli", "from_video_main", "MediaPipe Hands on a video -> keypoint recording (.npz)"),

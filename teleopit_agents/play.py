@@ -53,7 +53,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--video", type=Path, default=None, help="write an MP4 instead of only printing")
     args = parser.parse_args(argv)
-    result = rollout(args.policy, args.clip, args.seconds, args.start, args.video)
+    import sys
+
+    from teleopit_agents.safe_load import UnsafePolicyFileError
+    from teleopit_envs.motion.errors import MotionFileError
+
+    try:
+        if args.clip is not None:  # refuse a bad clip before the policy and the env are built
+            from teleopit_envs.motion.dataset import load_motions
+
+            load_motions(str(args.clip))
+        result = rollout(args.policy, args.clip, args.seconds, args.start, args.video)
+    except (MotionFileError, UnsafePolicyFileError, OSError) as exc:
+        print(f"teleopit play: {exc}", file=sys.stderr)
+        return 2
     print(f"{result['clip']}: tracked {result['seconds']:.2f} s ({result['steps']} steps), ended by {result['termination']}")
     if args.video:
         print(f"video: {args.video}")

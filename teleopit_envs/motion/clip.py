@@ -131,12 +131,23 @@ def load_clip(path: str | Path) -> MotionClip:
         for key in ("fps", "root_pos", "root_quat_wxyz", "joint_pos", "joint_names"):
             if key not in data:
                 raise MotionFileError(f"{path}: missing field {key!r}")
-        return MotionClip(
-            name=str(data["name"]) if "name" in data else path.stem,
-            fps=float(data["fps"]),
-            root_pos=np.array(data["root_pos"], dtype=np.float64),
-            root_quat_wxyz=np.array(data["root_quat_wxyz"], dtype=np.float64),
-            joint_pos=np.array(data["joint_pos"], dtype=np.float64),
-            joint_names=tuple(str(n) for n in data["joint_names"]),
-            source=str(data["source"]) if "source" in data else str(path),
-        )
+        fields = {}
+        for key in ("fps", "root_pos", "root_quat_wxyz", "joint_pos", "joint_names", "name", "source"):
+            if key not in data:
+                continue
+            try:
+                value = data[key]
+                fields[key] = value if key in ("joint_names", "name", "source") else np.array(value, dtype=np.float64)
+            except Exception as exc:  # an object (pickled) array, text in a number field, a damaged member
+                raise MotionFileError(f"{path}: field {key}: cannot read as numbers ({exc})") from None
+    if fields["fps"].size != 1:
+        raise MotionFileError(f"{path}: field fps: expected one number, got shape {fields['fps'].shape}")
+    return MotionClip(
+        name=str(fields["name"]) if "name" in fields else path.stem,
+        fps=float(fields["fps"].reshape(-1)[0]),
+        root_pos=fields["root_pos"],
+        root_quat_wxyz=fields["root_quat_wxyz"],
+        joint_pos=fields["joint_pos"],
+        joint_names=tuple(str(n) for n in fields["joint_names"]),
+        source=str(fields["source"]) if "source" in fields else str(path),
+    )

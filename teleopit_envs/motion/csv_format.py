@@ -27,6 +27,7 @@ class CsvFormat:
     fps: float = 30.0
     quat: str = "xyzw"  # order of columns 4-7
     repair_joint_flips: bool = False  # teleopit_envs.motion.repair.repair_joint_flips on load
+    acrobatic: bool = False  # the clips may turn over: no upside-down check (validate.check_plausible)
 
     def __post_init__(self) -> None:
         if self.quat not in QUAT_ORDERS:
@@ -41,7 +42,7 @@ DEFAULT_CSV_FORMAT = CsvFormat()
 def parse_formats(raw: dict, source: str) -> dict[str, CsvFormat]:
     """``{folder: CsvFormat}`` from a parsed ``[folders.NAME]`` table; bad entries name the file and field."""
     out = {}
-    known = {"fps", "quat", "repair_joint_flips"}
+    known = {"fps", "quat", "repair_joint_flips", "acrobatic"}
     for folder, body in raw.get("folders", {}).items():
         extra = set(body) - known
         if extra:
@@ -49,7 +50,8 @@ def parse_formats(raw: dict, source: str) -> dict[str, CsvFormat]:
         try:
             out[folder] = CsvFormat(fps=float(body.get("fps", DEFAULT_CSV_FORMAT.fps)),
                                     quat=str(body.get("quat", DEFAULT_CSV_FORMAT.quat)),
-                                    repair_joint_flips=bool(body.get("repair_joint_flips", False)))
+                                    repair_joint_flips=bool(body.get("repair_joint_flips", False)),
+                                    acrobatic=bool(body.get("acrobatic", False)))
         except (TypeError, ValueError) as exc:
             raise MotionFileError(f"{source}: folders.{folder}: {exc}") from exc
     return out

@@ -1,4 +1,7 @@
-"""``teleopit data inspect PATH``: a clip's duration, fps, joint ranges, trims and the FK foot-height check."""
+"""``teleopit data inspect PATH``: a clip's duration, fps, joint ranges, trims and the FK foot-height check.
+
+A refused file gets one line on stderr (``REFUSED FILE: ...``) and the exit status is 2.
+"""
 
 from __future__ import annotations
 
@@ -29,7 +32,8 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     clip = load_motion(path)
                 except (MotionFileError, OSError) as exc:
-                    print(f"REFUSED {path}: {exc}")
+                    msg = str(exc) if str(path) in str(exc) else f"{path}: {exc}"
+                    print(f"REFUSED {msg}", file=sys.stderr)  # one line naming the file, field and value
                     refused += 1
                     continue
             feet = foot_heights(clip)
@@ -45,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
             print("  widest joint ranges: " + ", ".join(f"{clip.joint_names[j]} [{jmin[j]:.2f}, {jmax[j]:.2f}]" for j in widest))
             for note in clip.notes:
                 print(f"  note: {note}")
-    return 1 if refused else 0
+    return 2 if refused else 0
 
 
 if __name__ == "__main__":

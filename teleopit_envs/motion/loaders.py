@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -40,19 +41,24 @@ def read_g1_csv(path: str | Path, fmt: CsvFormat | None = None) -> MotionClip:
     except ValueError:
         pass
     rows = []
-    with open(path, encoding="utf-8") as f:
-        for lineno, line in enumerate(f, start=1):
-            line = line.strip()
-            if not line:
-                continue
-            cells = line.split(",")
-            if len(cells) != CSV_COLUMNS:
-                raise MotionFileError(f"{path}: line {lineno}: {len(cells)} columns, expected {CSV_COLUMNS} "
-                                      f"(root xyz, quaternion {fmt.quat}, 29 joints)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise MotionFileError(f"{path}: not a UTF-8 text CSV (byte {exc.start}: {exc.reason})") from None
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        line = line.strip()
+        if not line:
+            continue
+        cells = line.split(",")
+        if len(cells) != CSV_COLUMNS:
+            raise MotionFileError(f"{path}: line {lineno}: {len(cells)} columns, expected {CSV_COLUMNS} "
+                                  f"(root xyz, quaternion {fmt.quat}, 29 joints)")
+        for col, c in enumerate(cells, start=1):
             try:
-                rows.append([float(c) for c in cells])
-            except ValueError as exc:
-                raise MotionFileError(f"{path}: line {lineno}: not a number ({exc})") from exc
+                float(c)
+            except ValueError:
+                raise MotionFileError(f"{path}: line {lineno}: column {col}: not a number: {c.strip()!r}") from None
+        rows.append([float(c) for c in cells])
     if len(rows) < 2:
         raise MotionFileError(f"{path}: {len(rows)} rows, need at least 2")
     return _csv_clip(path, np.asarray(rows), fmt)
@@ -77,14 +83,54 @@ def read_pico_pickle(path: str | Path) -> MotionClip:
     for key in ("fps", "root_pos", "root_rot", "dof_pos"):
         if key not in d:
             raise MotionFileError(f"{path}: missing field {key!r}")
-    root_pos = np.asarray(d["root_pos"], dtype=np.float64)
-    root_rot = np.asarray(d["root_rot"], dtype=np.float64)
-    dof = np.asarray(d["dof_pos"], dtype=np.float64)
-    if root_rot.ndim != 2 or root_rot.shape[1] != 4:
-        raise MotionFileError(f"{path}: field root_rot has shape {root_rot.shape}, expected (T, 4)")
-    if dof.ndim != 2 or dof.shape[1] != NUM_JOINTS:
-        raise MotionFileError(f"{path}: field dof_pos has shape {dof.shape}, expected (T, {NUM_JOINTS})")
-    return MotionClip(path.stem, float(np.asarray(d["fps"])), root_pos, xyzw_to_wxyz(root_rot), dof, JOINT_NAMES, str(path))
+    fps = _scalar(path, "fps", d["fps"])
+    root_pos = _array(path, "root_pos", d["root_pos"], 3)
+    root_rot = _array(path, "root_rot", d["root_rot"], 4)
+    dof = _array(path, "dof_pos", d["dof_pos"], NUM_JOINTS)
+    _same_length(path, root_pos=root_pos, root_rot=root_rot, dof_pos=dof)
+    return _clip(path, fps, root_pos, xyzw_to_wxyz(root_rot), dof, JOINT_NAMES)
+
+
+def _scalar(path: Path, field: str, value: object) -> float:
+    """A field that must hold one number."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise MotionFileError(f"{path}: field {field}: not a number: {value!r:.60}") from None
+    if a.size != 1:
+        raise MotionFileError(f"{path}: field {field}: expected one number, got shape {a.shape}")
+    return float(a.reshape(-1)[0])
+
+
+def _array(path: Path, field: str, value: object, width: int | None, ndim: int = 2) -> np.ndarray:
+    """A numeric array field of ``ndim`` dimensions whose last is ``width`` (any, with None)."""
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise MotionFileError(f"{path}: field {field}: not numeric ({exc})") from None
+    want = ", ".join(["T"] + ["B"] * (ndim - 2) + [str(width) if width is not None else "N"])
+    if a.ndim != ndim or (width is not None and a.shape[-1] != width):
+        raise MotionFileError(f"{path}: field {field} has shape {a.shape}, expected ({want})")
+    return a
+
+
+def _same_length(path: Path, **fields: np.ndarray) -> None:
+    lengths = {k: len(v) for k, v in fields.items()}
+    if len(set(lengths.values())) > 1:
+        raise MotionFileError(f"{path}: fields differ in length (frames): {lengths}")
+
+
+def _clip(path: Path, fps: float, root_pos: np.ndarray, quat_wxyz: np.ndarray, joints: np.ndarray,
+          names: tuple[str, ...]) -> MotionClip:
+    """A MotionClip whose shape / fps errors name the file first."""
+    try:
+        return MotionClip(path.stem, fps, root_pos, quat_wxyz, joints, names, str(path))
+    except MotionFileError as exc:
+        raise MotionFileError(_named(path, str(exc))) from None
+
+
+def _named(path: Path, msg: str) -> str:
+    return msg if str(path) in msg else f"{path}: {msg}"
 
 
 def read_mjlab_npz(path: str | Path) -> MotionClip:
@@ -94,12 +140,24 @@ def read_mjlab_npz(path: str | Path) -> MotionClip:
         for key in ("fps", "joint_pos", "body_pos_w", "body_quat_w"):
             if key not in z:
                 raise MotionFileError(f"{path}: missing field {key!r} (mjlab/BeyondMimic layout)")
-        fps = float(np.asarray(z["fps"]).reshape(-1)[0])
-        names = tuple(str(n) for n in z["joint_names"]) if "joint_names" in z else JOINT_NAMES
-        body_pos, body_quat = np.asarray(z["body_pos_w"], float), np.asarray(z["body_quat_w"], float)
-        if body_pos.ndim != 3 or body_quat.ndim != 3:
-            raise MotionFileError(f"{path}: body_pos_w/body_quat_w must be (T, B, 3)/(T, B, 4)")
-        return MotionClip(path.stem, fps, body_pos[:, 0], body_quat[:, 0], np.asarray(z["joint_pos"], float), names, str(path))
+        fields = {key: _npz_field(path, z, key) for key in ("fps", "joint_pos", "body_pos_w", "body_quat_w", "joint_names") if key in z}
+    fps_a = np.asarray(fields["fps"]).reshape(-1)
+    if fps_a.size == 0:
+        raise MotionFileError(f"{path}: field fps is empty")
+    fps = _scalar(path, "fps", fps_a[0])
+    names = tuple(str(n) for n in fields["joint_names"]) if "joint_names" in fields else JOINT_NAMES
+    body_pos = _array(path, "body_pos_w", fields["body_pos_w"], 3, ndim=3)
+    body_quat = _array(path, "body_quat_w", fields["body_quat_w"], 4, ndim=3)
+    joints = _array(path, "joint_pos", fields["joint_pos"], len(names))
+    _same_length(path, body_pos_w=body_pos, body_quat_w=body_quat, joint_pos=joints)
+    return _clip(path, fps, body_pos[:, 0], body_quat[:, 0], joints, names)
+
+
+def _npz_field(path: Path, z: np.lib.npyio.NpzFile, key: str) -> np.ndarray:
+    try:
+        return z[key]
+    except Exception as exc:  # object arrays (pickled: refused), a damaged member
+        raise MotionFileError(f"{path}: field {key}: cannot read ({exc})") from None
 
 
 def read_motion(path: str | Path) -> MotionClip:
@@ -127,10 +185,20 @@ def load_motion(path: str | Path, validation: ValidationConfig = ValidationConfi
 
     A CSV whose folder declares ``repair_joint_flips`` has its single-frame IK flips blended out first.
     """
-    clip = read_motion(path).in_model_order()
-    if Path(path).suffix.lower() == ".csv" and csv_format_for(path).repair_joint_flips:
-        clip = repair_joint_flips(clip)
-    return validate_clip(clip, validation)
+    path = Path(path)
+    try:
+        clip = read_motion(path).in_model_order()
+        if path.suffix.lower() == ".csv":
+            fmt = csv_format_for(path)
+            if fmt.repair_joint_flips:
+                clip = repair_joint_flips(clip)
+            if fmt.acrobatic:
+                validation = dataclasses.replace(validation, max_inverted_share=1.0)
+        return validate_clip(clip, validation)
+    except MotionFileError as exc:  # every refusal names the file first (a clip's stored source may be another path)
+        if str(path) in str(exc):
+            raise
+        raise MotionFileError(f"{path}: {exc}") from None
 
 
 def find_motion_files(root: str | Path) -> list[Path]:

@@ -26,6 +26,13 @@ class ValidationConfig:
     clip_to_limits: bool = False
     min_foot_height_m: float = -0.10  # feet below this: a sign of a wrong quaternion order
     check_feet: bool = True
+    # physical plausibility (issue 20): thresholds well outside every clip in the shared data (docs in the test)
+    min_root_height_m: float = -0.10  # pelvis below the floor
+    max_root_height_m: float = 3.0  # the highest real clip (a BONES-SEED flip) peaks at 1.14 m
+    max_inverted_share: float = 0.5  # frames with the pelvis up axis pointing down (real clips: <= 0.15)
+    max_root_speed_m_s: float = 10.0  # between two frames, after the glitch trimming (real clips: <= 6.8)
+    max_joint_speed_rad_s: float = 100.0  # between two frames (real clips: <= 37)
+    max_joint_excess_rad: float = 0.5  # beyond a joint limit: refused, not clipped (real clips: <= 0.02)
 
 
 def _warn(notes: list[str], msg: str) -> None:
@@ -85,6 +92,13 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
         if viol.any():
             excess = np.maximum(lo - joint_pos, joint_pos - hi)
             f, j = np.unravel_index(int(np.argmax(excess)), excess.shape)
+            kept = excess[start:stop]  # glitch frames trimmed above are not judged
+            if kept.max() > cfg.max_joint_excess_rad:
+                kf, kj = np.unravel_index(int(np.argmax(kept)), kept.shape)
+                raise MotionFileError(f"{src}: frame {kf + start}: field joint_pos: {clip.joint_names[kj]} = "
+                                      f"{joint_pos[kf + start, kj]:.4g} rad, {kept[kf, kj]:.3g} rad outside its limit "
+                                      f"[{lo[kj]:.3f}, {hi[kj]:.3f}] "
+                                      f"(refused beyond {cfg.max_joint_excess_rad} rad: wrong units or columns?)")
             msg = (f"{src}: {int(viol.any(axis=1).sum())} frames outside joint limits; worst {clip.joint_names[j]} "
                    f"by {excess[f, j]:.3f} rad at frame {f}")
             if cfg.clip_to_limits:
@@ -94,6 +108,7 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
 
     out = MotionClip(clip.name, clip.fps, clip.root_pos[start:stop], quat[start:stop], joint_pos[start:stop],
                      clip.joint_names, clip.source, tuple(notes))
+    check_plausible(out, cfg, src, start)
     if cfg.check_feet:
         from teleopit_envs.motion.fk import foot_heights
 
@@ -104,3 +119,42 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
             raise MotionFileError(f"{src}: frame {frame + start}: foot {-low[frame]:.2f} m below the floor; "
                                   "a sign of a wrong quaternion order (x,y,z,w vs w,x,y,z) or units")
     return out
+
+
+def check_plausible(clip: MotionClip, cfg: ValidationConfig = ValidationConfig(), src: str = "", first: int = 0) -> None:
+    """Refuse a physically impossible clip: root height, an upside-down pelvis, root / joint speeds.
+
+    ``first`` is the frame index of ``clip``'s frame 0 in the file (after a trim), for the messages.
+
+    Raises:
+        MotionFileError: naming the frame, the field and the value.
+    """
+    src = src or clip.source or clip.name
+    z = clip.root_pos[:, 2]
+    for bad, bound, what in ((z < cfg.min_root_height_m, cfg.min_root_height_m, "below"),
+                             (z > cfg.max_root_height_m, cfg.max_root_height_m, "above")):
+        if bad.any():
+            f = int(np.argmax(bad))
+            raise MotionFileError(f"{src}: frame {f + first}: field root_pos: root height {z[f]:.4g} m is {what} "
+                                  f"{bound} m ({int(bad.sum())} frames; units or axes?)")
+    q = clip.root_quat_wxyz
+    up_z = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)  # world z of the pelvis z axis
+    share = float((up_z < 0.0).mean())
+    if share > cfg.max_inverted_share:
+        f = int(np.argmax(up_z < 0.0))
+        raise MotionFileError(f"{src}: frame {f + first}: field root_quat: pelvis upside down in {100 * share:.0f} % of the "
+                              f"frames (limit {100 * cfg.max_inverted_share:.0f} %); a sign of a quaternion read in the wrong "
+                              "order (w,x,y,z vs x,y,z,w: declare the folder's order in assets/datasets/csv_formats.toml; "
+                              "acrobatic = true for a clip that does turn over)")
+    speed = np.linalg.norm(np.diff(clip.root_pos, axis=0), axis=1) * clip.fps
+    if len(speed) and speed.max() > cfg.max_root_speed_m_s:
+        f = int(np.argmax(speed > cfg.max_root_speed_m_s))
+        raise MotionFileError(f"{src}: frame {f + 1 + first}: field root_pos: root speed {speed[f]:.3g} m/s "
+                              f"(limit {cfg.max_root_speed_m_s:g} m/s at {clip.fps:g} fps; frame rate or units?)")
+    jspeed = np.abs(np.diff(clip.joint_pos, axis=0)) * clip.fps
+    if jspeed.size and jspeed.max() > cfg.max_joint_speed_rad_s:
+        f = int(np.argmax((jspeed > cfg.max_joint_speed_rad_s).any(axis=1)))
+        j = int(np.argmax(jspeed[f]))
+        name = clip.joint_names[j] if clip.joint_names else f"joint {j}"
+        raise MotionFileError(f"{src}: frame {f + 1 + first}: field joint_pos: {name} moves {jspeed[f, j]:.3g} rad/s "
+                              f"(limit {cfg.max_joint_speed_rad_s:g} rad/s at {clip.fps:g} fps)")

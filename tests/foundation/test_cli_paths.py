@@ -17,8 +17,8 @@ def test_data_inspect_exit_codes(tmp_path, capsys):
     assert main(["data", "inspect", str(BUILTIN_DIR / "squat.npz")]) == 0
     assert "duration" in capsys.readouterr().out
     (tmp_path / "bad.csv").write_text("1,2,3\n4,5,6\n")
-    assert main(["data", "inspect", str(tmp_path / "bad.csv")]) == 1
-    assert "REFUSED" in capsys.readouterr().out
+    assert main(["data", "inspect", str(tmp_path / "bad.csv")]) == 2
+    assert "REFUSED" in capsys.readouterr().err
 
 
 def test_console_script_runs():
