@@ -298,6 +298,10 @@ def _to_project(pos: np.ndarray, rot: np.ndarray, up: np.ndarray, scale: float) 
     return pos_w, quat_wxyz
 
 
+MAX_POSITION_M = 1e4  # a joint farther than 10 km from the origin: wrong units or a corrupt frame
+MIN_SKELETON_M = 0.05  # a rest skeleton smaller than this has no usable height
+
+
 def nominal_fps(frame_time: float) -> float:
     """``1 / frame_time``, snapped to the nearest integer when within 0.01 (files print 0.008333 for 120 Hz)."""
     fps = 1.0 / frame_time
@@ -314,7 +318,8 @@ def bvh_to_motion(bvh: BvhData, up_axis: str = "y", unit_scale: float = 0.01, na
         name: motion name (default: the file stem).
 
     Raises:
-        BodyInputError: bad ``up_axis`` or ``unit_scale``.
+        BodyInputError: bad ``up_axis`` or ``unit_scale``, joints beyond :data:`MAX_POSITION_M`, a rest
+            skeleton smaller than :data:`MIN_SKELETON_M`.
     """
     if up_axis not in UP_AXIS_TO_ZUP:
         raise BodyInputError(f"{bvh.source}: up_axis={up_axis!r}; valid: {sorted(UP_AXIS_TO_ZUP)}")
@@ -323,8 +328,17 @@ def bvh_to_motion(bvh: BvhData, up_axis: str = "y", unit_scale: float = 0.01, na
     up = UP_AXIS_TO_ZUP[up_axis]
     pos, rot, _ = forward_kinematics(bvh)
     pos_w, quat_w = _to_project(pos, rot, up, unit_scale)
+    far = np.abs(pos_w).max(axis=(1, 2)) > MAX_POSITION_M
+    if far.any() or not np.isfinite(pos_w).all():
+        k = int(np.argmax(far | ~np.isfinite(pos_w).all(axis=(1, 2))))
+        raise BodyInputError(f"{bvh.source}: frame {k}: joint positions reach {np.abs(pos_w[k]).max():.3g} m "
+                             f"(limit {MAX_POSITION_M:g} m from the origin; unit_scale {unit_scale:g} m per unit)")
     rest_pos, rest_rot, rest_end = forward_kinematics(bvh, np.zeros((1, bvh.values.shape[1])))
     rest_pos_w, rest_quat_w = _to_project(rest_pos, rest_rot, up, unit_scale)
+    extent = np.ptp(np.concatenate([rest_pos_w[0], rest_end[0] @ up.T * unit_scale]), axis=0).max()
+    if not extent > MIN_SKELETON_M:
+        raise BodyInputError(f"{bvh.source}: the rest skeleton spans {extent:.3g} m (OFFSETs all zero or tiny; "
+                             f"need > {MIN_SKELETON_M} m: no body height)")
     names = bvh.joint_names
     rest = HumanFrame(0.0, names, rest_pos_w[0], rest_quat_w[0], np.ones(len(names), dtype=bool))
     return HumanMotion(

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+import numpy as np
+
 from teleopit_envs.body.errors import BodyInputError
 
 
@@ -38,8 +40,15 @@ def retarget_main(argv: list[str] | None = None) -> int:
         motion = load_bvh(args.input, mapping.up_axis, mapping.unit_scale)
         config = RetargetConfig(max_iterations=args.iterations, lowpass_hz=args.lowpass_hz)
         result = retarget_motion(motion, mapping, config, human_height=args.height, fps=args.fps)
+        c = result.clip
+        for field in ("root_pos", "root_quat_wxyz", "joint_pos"):  # never write NaN into a clip
+            bad = ~np.isfinite(getattr(c, field)).all(axis=1)
+            if bad.any():
+                raise BodyInputError(f"{args.input}: the retargeted clip holds NaN/inf in field {field} from frame "
+                                     f"{int(np.argmax(bad))} ({int(bad.sum())} frames); nothing written")
     except (BodyInputError, ValueError, FileNotFoundError) as exc:
-        print(f"teleopit retarget-body: error: {exc}", file=sys.stderr)
+        msg = str(exc) if str(args.input) in str(exc) else f"{args.input}: {exc}"
+        print(f"teleopit retarget-body: error: {msg}", file=sys.stderr)
         return 2
     path = save_clip(result.clip, args.out)
     print(f"wrote {path} ({result.clip.num_frames} frames, {result.clip.fps:g} fps; human height {result.human_height:.2f} m)")

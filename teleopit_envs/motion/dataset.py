@@ -55,20 +55,57 @@ class DatasetSpec:
 
     @staticmethod
     def load(path: str | Path = DEFAULT_SPEC) -> DatasetSpec:
+        """Read a spec file.
+
+        Raises:
+            MotionFileError: (a ``ValueError``) no such file, bad TOML, or a field with a bad value (named as
+                ``splits.NAME.clips[i].FIELD``), overlapping splits.
+        """
         path = Path(path)
-        with open(path, "rb") as f:
-            raw = tomllib.load(f)
+        try:
+            with open(path, "rb") as f:
+                raw = tomllib.load(f)
+        except FileNotFoundError:
+            raise MotionFileError(f"{path}: no such dataset spec") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise MotionFileError(f"{path}: not valid TOML ({exc})") from None
         splits = {}
-        for name, body in raw.get("splits", {}).items():
+        top = raw.get("splits", {})
+        if not isinstance(top, dict):
+            raise MotionFileError(f"{path}: field splits must be a table of [splits.NAME], got {type(top).__name__}")
+        for name, body in top.items():
+            clips = body.get("clips", []) if isinstance(body, dict) else None
+            if not isinstance(clips, list):
+                raise MotionFileError(f"{path}: field splits.{name}.clips must be a list of {{ file, range }}, got {clips!r:.60}")
             refs = []
-            for i, entry in enumerate(body.get("clips", [])):
+            for i, entry in enumerate(clips):
+                where = f"{path}: splits.{name}.clips[{i}]"
+                if not isinstance(entry, dict):
+                    raise MotionFileError(f"{where}: expected {{ file = ..., range = [start, end] }}, got {entry!r:.60}")
+                extra = set(entry) - {"file", "range"}
+                if extra:
+                    raise MotionFileError(f"{where}: unknown field(s) {sorted(extra)}; fields: file, range")
                 if "file" not in entry:
-                    raise ValueError(f"{path}: splits.{name}.clips[{i}] has no 'file'")
-                lo, hi = entry.get("range", (0.0, 1.0))
-                refs.append(ClipRef(entry["file"], float(lo), float(hi)))
+                    raise MotionFileError(f"{where} has no 'file'")
+                if not isinstance(entry["file"], str) or not entry["file"]:
+                    raise MotionFileError(f"{where}.file must be a path string, got {entry['file']!r}")
+                rng = entry.get("range", (0.0, 1.0))
+                try:
+                    lo, hi = (float(v) for v in rng) if isinstance(rng, (list, tuple)) and len(rng) == 2 else (None, None)
+                except (TypeError, ValueError):
+                    lo = hi = None
+                if lo is None:
+                    raise MotionFileError(f"{where}.range must be [start_frac, end_frac], got {rng!r}")
+                try:
+                    refs.append(ClipRef(entry["file"], lo, hi))
+                except ValueError as exc:
+                    raise MotionFileError(f"{where}.range: {exc}") from None
             splits[name] = tuple(refs)
         spec = DatasetSpec(splits, str(path))
-        spec.check_disjoint()
+        try:
+            spec.check_disjoint()
+        except ValueError as exc:
+            raise MotionFileError(str(exc)) from None
         return spec
 
     def check_disjoint(self) -> None:
@@ -82,8 +119,13 @@ class DatasetSpec:
                             raise ValueError(f"{self.path}: splits {a!r} and {b!r} overlap on {ra.file}")
 
     def split(self, name: str) -> tuple[ClipRef, ...]:
+        """The entries of split ``name``.
+
+        Raises:
+            MotionFileError: no such split (the message names the spec and its splits).
+        """
         if name not in self.splits:
-            raise KeyError(f"{self.path}: no split {name!r}; splits: {', '.join(self.splits)}")
+            raise MotionFileError(f"{self.path}: no split {name!r}; splits: {', '.join(self.splits) or '(none)'}")
         return self.splits[name]
 
 
@@ -106,11 +148,19 @@ def load_split(split: str = "train", spec: DatasetSpec | str | Path | None = Non
     if split == BUILTIN or (root is None and spec is None):
         return builtin_clips()
     spec = spec if isinstance(spec, DatasetSpec) else DatasetSpec.load(spec or DEFAULT_SPEC)
+    refs = spec.split(split)  # names the spec and its splits
     try:
-        paths = [resolve_clip_file(ref.file, root) for ref in spec.split(split)]
+        paths = [resolve_clip_file(ref.file, root) for ref in refs]
     except MotionFileError as exc:
         raise MotionFileError(f"{spec.path}: splits.{split}: {exc}") from exc
-    return [cut(load_motion(path), ref.start_frac, ref.end_frac) for path, ref in zip(paths, spec.split(split))]
+    clips = []
+    for i, (path, ref) in enumerate(zip(paths, spec.split(split))):
+        try:
+            clip = load_motion(path)
+        except MotionFileError as exc:  # the clip's own error, with the spec entry that named it
+            raise MotionFileError(f"{spec.path}: splits.{split}.clips[{i}] ({ref.file}): {exc}") from None
+        clips.append(cut(clip, ref.start_frac, ref.end_frac))
+    return clips
 
 
 def load_motions(motions: str | Path | list[MotionClip] | None, split: str = "train") -> list[MotionClip]:
