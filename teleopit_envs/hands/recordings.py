@@ -214,20 +214,35 @@ def load_recording(path: str | Path, fps: float = 30.0, side: str | None = None)
             "a side applies only to .mcap teleop sessions (both hands)"
         )
     if path.suffix == ".npz":
-        with np.load(path, allow_pickle=False) as data:
-            fps = float(data["fps"]) if "fps" in data else fps
+        try:
+            data = np.load(path, allow_pickle=False)
+        except Exception as err:  # not a zip / npy, an empty file, pickled content (refused)
+            raise RecordingError(f"{path}: not a readable .npz file ({type(err).__name__}: {err})") from None
+        with data:
+
+            def field(key: str) -> np.ndarray:
+                try:
+                    return np.asarray(data[key], dtype=float if key != "valid" else None)
+                except Exception as err:  # an object (pickled) array, text, a damaged member
+                    raise RecordingError(f"{path}: field {key!r}: cannot read as numbers ({err})") from None
+
+            if "fps" in data:
+                f = field("fps")
+                if f.size != 1 or not np.isfinite(f).all() or not f.reshape(-1)[0] > 0:
+                    raise RecordingError(f"{path}: field 'fps' must be one positive number, got {f.tolist()!r:.60}")
+                fps = float(f.reshape(-1)[0])
             if "keypoints" in data:
-                kp = np.asarray(data["keypoints"], dtype=float)
+                kp = field("keypoints")
                 if kp.ndim != 3 or kp.shape[1:] != (21, 3):
                     raise RecordingError(f"{path}: 'keypoints' must be (T, 21, 3), got {kp.shape}")
             elif "joints26" in data:
-                j26 = np.asarray(data["joints26"], dtype=float)
+                j26 = field("joints26")
                 if j26.ndim != 3 or j26.shape[1:] != (26, 3):
                     raise RecordingError(f"{path}: 'joints26' must be (T, 26, 3), got {j26.shape}")
                 kp = openxr26_to_mediapipe21(j26)
             else:
                 raise RecordingError(f"{path}: needs a 'keypoints' or 'joints26' array, has {list(data)}")
-            valid = np.asarray(data["valid"]) if "valid" in data else None
+            valid = field("valid") if "valid" in data else None
         if valid is not None and (valid.dtype != bool or valid.shape != (len(kp),)):
             raise RecordingError(f"{path}: 'valid' must be a ({len(kp)},) bool array, got {valid.dtype} {valid.shape}")
         rec = sanitize_frames(list(kp), fps, str(path))
@@ -239,6 +254,8 @@ def load_recording(path: str | Path, fps: float = 30.0, side: str | None = None)
             obj = load_numpy_pickle(path)
         except pickle.UnpicklingError as err:
             raise RecordingError(f"{path}: {err}") from err
+        except Exception as err:  # empty, truncated or not a pickle at all
+            raise RecordingError(f"{path}: cannot read pickle ({type(err).__name__}: {err})") from None
         if not isinstance(obj, (list, tuple)):
             raise RecordingError(f"{path}: expected a list of (21, 3) arrays, got {type(obj).__name__}")
         return sanitize_frames(list(obj), fps, str(path))
