@@ -130,8 +130,18 @@ def read_session(path: str | Path) -> Episode:
     if len(widths) != 1:
         raise ExportError(f"{path}: state/action widths vary within the session: {sorted(widths)}")
     t = np.array([r[0] for r in rows], dtype=np.int64)
-    return Episode(str(path), (t - t[0]) * 1e-9, np.array([v["state"] for _, v in rows]),
-                   np.array([v["action"] for _, v in rows]), cams, t,
+    arrays = {}
+    for key, topic, field in (("state", ROBOT_STATE, "joint_pos"), ("action", REFERENCE_ACTION, "action")):
+        try:
+            arrays[key] = np.array([v[key] for _, v in rows], dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ExportError(f"{path}: {topic} field {field} is not numeric ({exc})") from None
+        bad = ~np.isfinite(arrays[key]).all(axis=1)
+        if bad.any():  # never exported: a NaN joint state would train a policy on garbage
+            k = int(np.argmax(bad))
+            raise ExportError(f"{path}: {topic} field {field} holds NaN/inf at tick {k} (log time {int(t[k])} ns; "
+                              f"{int(bad.sum())} ticks)")
+    return Episode(str(path), (t - t[0]) * 1e-9, arrays["state"], arrays["action"], cams, t,
                    (np.array(cam_t, dtype=np.int64), cam_jpeg) if cam_jpeg else None,
                    tuple(v["mode"] for _, v in rows))  # fmt: skip
 

@@ -86,7 +86,19 @@ def save_session(session: Session, path: str | Path) -> None:
             fh.write(json.dumps({"t": t, "value": encode_tracking(frame)}, separators=(",", ":")) + "\n")
 
 
+MAX_RATE_HZ = 1000.0  # a header rate above this (or not a positive number) is refused
+MAX_GAP_S = 3600.0  # consecutive messages further apart than this: a corrupt time, refused
+MAX_BACKSTEP_S = 1.0  # a time going back by more than this is refused; smaller steps are held (log-time jitter)
+
+
 def _load_jsonl(path: Path) -> Session:
+    try:
+        return _read_jsonl(path)
+    except (UnicodeDecodeError, EOFError, OSError) as exc:  # not text, a damaged or truncated gzip stream
+        raise SessionError(f"{path}: cannot read ({type(exc).__name__}: {exc})") from None
+
+
+def _read_jsonl(path: Path) -> Session:
     times: list[float] = []
     frames: list[UnityTracking] = []
     skipped = 0
@@ -98,16 +110,26 @@ def _load_jsonl(path: Path) -> Session:
         except ValueError:
             raise SessionError(f"{path}: first line is not a JSON header") from None
         if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
-            raise SessionError(f"{path}: not a {FORMAT_NAME} file")
-        rate = float(header.get("rate_hz", rate))
+            found = header.get("format") if isinstance(header, dict) else header
+            raise SessionError(f"{path}: not a {FORMAT_NAME} file (header format {found!r:.60})")
+        raw_rate = header.get("rate_hz", rate)
+        try:
+            rate = float(raw_rate)
+        except (TypeError, ValueError):
+            rate = float("nan")
+        if not 0.0 < rate <= MAX_RATE_HZ:
+            raise SessionError(f"{path}: header field rate_hz must be a number in (0, {MAX_RATE_HZ:g}] Hz, got {raw_rate!r:.60}")
         for line in fh:
             try:
                 row = json.loads(line)
-                frames.append(parse_tracking(row["value"]))
-                times.append(float(row["t"]))
+                frame = parse_tracking(row["value"])
+                t = float(row["t"])
             except (ValueError, KeyError, TypeError, TrackingError):
                 skipped += 1
-    return _finish(times, frames, rate, skipped, str(path))
+                continue
+            frames.append(frame)
+            times.append(t)
+    return _finish(times, frames, rate, skipped, str(path), "t")
 
 
 def _load_mcap(path: Path) -> Session:
@@ -116,24 +138,50 @@ def _load_mcap(path: Path) -> Session:
     times: list[float] = []
     frames: list[UnityTracking] = []
     skipped = 0
-    with open(path, "rb") as fh:
-        reader = make_reader(fh)
-        for _schema, _channel, message in reader.iter_messages(topics=["/xr/raw"]):
-            try:
-                row = json.loads(message.data)
-                frames.append(parse_tracking(row["tracking"]))
+    from mcap.exceptions import McapError
+
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            for _schema, _channel, message in reader.iter_messages(topics=["/xr/raw"]):
+                try:
+                    row = json.loads(message.data)
+                    frame = parse_tracking(row["tracking"])
+                except (ValueError, KeyError, TypeError, TrackingError):
+                    skipped += 1
+                    continue
+                frames.append(frame)
                 times.append(message.log_time * 1e-9)
-            except (ValueError, KeyError, TypeError, TrackingError):
-                skipped += 1
+    except (McapError, EOFError, ValueError, OSError) as exc:
+        raise SessionError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc}); an unfinished "
+                           "recording needs `teleopit recording repair`") from None
+    if not frames:
+        raise SessionError(f"{path}: no usable tracking message on topic /xr/raw ({skipped} skipped)")
     rate = 72.0
     if len(times) > 1 and times[-1] > times[0]:
         rate = (len(times) - 1) / (times[-1] - times[0])
-    return _finish(times, frames, rate, skipped, str(path))
+    return _finish(times, frames, rate, skipped, str(path), "log_time")
 
 
-def _finish(times: list[float], frames: list[UnityTracking], rate: float, skipped: int, name: str) -> Session:
+def _check_times(times: list[float], name: str, field: str) -> None:
+    """Refuse a non-finite time, a gap over :data:`MAX_GAP_S` or a step back over :data:`MAX_BACKSTEP_S`."""
+    for k, t in enumerate(times):
+        if t != t or t in (float("inf"), float("-inf")):
+            raise SessionError(f"{name}: message {k}: field {field} = {t!r} is not a finite time")
+    hi = times[0] if times else 0.0
+    for k in range(1, len(times)):
+        step = times[k] - hi
+        if step > MAX_GAP_S or step < -MAX_BACKSTEP_S:
+            raise SessionError(f"{name}: message {k}: field {field} = {times[k]:.6g} s jumps {step:+.3g} s from the "
+                               f"previous message (limits +{MAX_GAP_S:g} s / -{MAX_BACKSTEP_S:g} s)")
+        hi = max(hi, times[k])
+
+
+def _finish(times: list[float], frames: list[UnityTracking], rate: float, skipped: int, name: str,
+            field: str = "t") -> Session:
     if not frames:
         raise SessionError(f"{name}: no usable tracking message ({skipped} skipped)")
+    _check_times(times, name, field)
     t0 = times[0]
     rel = [max(0.0, t - t0) for t in times]
     for i in range(1, len(rel)):  # enforce non-decreasing times

@@ -155,9 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     try:
         s = inspect_session(args.file)
-    except (OSError, ValueError) as exc:
-        print(f"recording inspect: {exc}", file=sys.stderr)
-        return 1
+    except (OSError, ValueError) as exc:  # an unreadable file: one line, exit 2 (a readable one with problems: 1)
+        msg = str(exc) if args.file in str(exc) else f"{args.file}: {exc}"
+        print(f"recording inspect: {msg}", file=sys.stderr)
+        return 2
     lr = inspect_lerobot(args.lerobot) if args.lerobot else None
     if lr is not None and not lr.problems:
         if lr.shapes.get("observation.state") != [s.state_width]:

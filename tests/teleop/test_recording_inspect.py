@@ -58,5 +58,5 @@ def test_lerobot_export_reads_back_with_the_session_shapes(tmp_path, capsys):
     assert lr.problems == [] and lr.frames == 10 and lr.episodes == 1
     assert lr.shapes["observation.state"] == [43] and lr.shapes["action"] == [50]
     assert main([str(tmp_path / "s.mcap"), "--lerobot", str(tmp_path / "lr")]) == 0
-    assert main([str(tmp_path / "missing.mcap")]) == 1
+    assert main([str(tmp_path / "missing.mcap")]) == 2
     assert "missing.mcap" in capsys.readouterr().err

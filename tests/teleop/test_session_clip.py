@@ -46,5 +46,5 @@ def test_cli_writes_a_loadable_clip(tmp_path, capsys):
     assert main(["builtin", "--out", str(out)]) == 0
     clip = load_motion(out)
     assert clip.num_frames == 1000 and clip.joint_pos.shape == (1000, 29)
-    assert main([str(tmp_path / "missing.jsonl"), "--out", str(out)]) == 1
+    assert main([str(tmp_path / "missing.jsonl"), "--out", str(out)]) == 2
     assert "missing.jsonl" in capsys.readouterr().err
