@@ -29,7 +29,7 @@ from teleopit_envs.hands.objective import ObjectiveWeights
 from teleopit_envs.hands.retargeter import SolverSettings
 
 WARMUP_FRAMES = 30
-SOLVE_TIME_PUBLISHED_MS = "1.56-8.53 (paper, mean over its hands, on the authors' recording)"
+PINCH_SPLIT_M = 0.04  # E_dist split: the reference activation radius, whatever a run's weights say
 
 # the paper's hand keys (paper_tables.json) -> our configs
 PAPER_HANDS: dict[str, str] = {
@@ -118,8 +118,7 @@ def run_method(
         qbar.append(res.qbar)
         fm.append(frame_metrics(solver.kin.points(res.q), kp, fidx))  # type: ignore[arg-type]
     qbar_arr = np.array(qbar)
-    radius = (weights or ObjectiveWeights()).pinch_radius
-    row = summarize(fm, qbar_arr, pinch_radius=radius)
+    row = summarize(fm, qbar_arr, pinch_radius=PINCH_SPLIT_M)
     row.update(timing_stats(np.array(solve_s), duplicate))
     cpl = solver.kin.coupling
     row["active"], row["passive"] = int(cpl.n), int(cpl.nq - cpl.n)
@@ -205,25 +204,24 @@ def markdown_tables(results: dict) -> str:
     """Paper-layout tables: cross-hand, distance ablation, frame ablation."""
     hands = results["hands"]
     lines = ["# Hand retargeting benchmark", "",
-             ("Published numbers: the paper reports solve times of "
-              f"{SOLVE_TIME_PUBLISHED_MS}; its per-hand E_dir / E_dist tables were not available "
-              "offline when this was generated, so the 'published' columns are left empty."), "",
+             ("Published numbers: `--hands paper` writes `paper_tables.md`, the paper's three hand "
+              "tables with its published rows (paper_tables.json) beside ours; this file holds ours only."), "",
              "## Cross-hand (ours)", "",
-             "| hand | E_dir (deg) | E_key | E_dist (mm) | E_frame (deg) | pinch closure | solve mean / median / p95 (ms) | published, on the authors' recording |",
-             "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+             "| hand | E_dir (deg) | E_key | E_dist (mm) | E_frame (deg) | pinch closure | solve mean / median / p95 (ms) |",
+             "|---|---|---|---|---|---|---|"]  # fmt: skip
     for hand, rows in hands.items():
         r = rows.get("ours")
         if r:
             lines.append(f"| {hand} | {r['e_dir_deg']:.2f} | {r['e_key']:.3f} | {r['e_dist_mm']:.2f} | "
                          f"{r['e_frame_deg']:.2f} | {r['pinch_closure_rate']:.2f} | {r['solve_ms_mean']:.2f} / "
-                         f"{r['solve_ms_median']:.2f} / {r['solve_ms_p95']:.2f} | – |")  # fmt: skip
+                         f"{r['solve_ms_median']:.2f} / {r['solve_ms_p95']:.2f} |")  # fmt: skip
     for title, abl, key, unit in (("Distance ablation", "ours-no-dist", "e_dist_mm", "mm"),
                                   ("Frame ablation", "ours-no-frame", "e_frame_deg", "deg")):  # fmt: skip
-        lines += ["", f"## {title}", "", f"| hand | ours {key} ({unit}) | {abl} {key} ({unit}) | published |",
-                  "|---|---|---|---|"]  # fmt: skip
+        lines += ["", f"## {title}", "", f"| hand | ours {key} ({unit}) | {abl} {key} ({unit}) |",
+                  "|---|---|---|"]  # fmt: skip
         for hand, rows in hands.items():
             if "ours" in rows and abl in rows:
-                lines.append(f"| {hand} | {rows['ours'][key]:.2f} | {rows[abl][key]:.2f} | – |")
+                lines.append(f"| {hand} | {rows['ours'][key]:.2f} | {rows[abl][key]:.2f} |")
     lines += ["", "## All methods", "", "| hand | method | E_dir | E_key | E_dist (mm) | E_frame | solve mean / p95 (ms) | jitter (rad) |",
               "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for hand, rows in hands.items():
@@ -368,7 +366,7 @@ def paper_markdown(results: dict, paper: dict | None) -> str:
         lines += ratio_lines
     lines += ["", "## Where E_dist comes from (ours, every hand run)", "",
               ("Terms |d_R - d_H| per (frame, thumb-finger pair), split where the human pinches (d_H under the "
-              "activation radius) and free motion; contributions add up to E_dist. 'free, size-scaled': the free "
+              f"reference activation radius, {PINCH_SPLIT_M * 100:.0f} cm) and free motion; contributions add up to E_dist. 'free, size-scaled': the free "
               "part against d_H L_R / L_H (L = wrist to middle MCP); 'best s': the least-squares uniform scale of "
               "d_R = s d_H over the free part, and the free error left against s d_H (what no hand size explains)."), "",
               ("| hand | E_dist mm | pinch share | E_dist pinch mm | E_dist free mm | pinch contrib mm | free contrib mm "

@@ -5,8 +5,10 @@ hands for each variant of the shared parameters (one factor at a time from the r
 set, plus the preprocessing variants: the reference's live EMAs, frames repeated as a
 higher-rate tracker's duplicates would be) and writes ``dist_sweep.json`` and
 ``dist_sweep.md``: E_dir, E_dist and E_dist's split (:func:`~teleopit_envs.hands.metrics.distance_split`)
-per hand and variant, and how many hands are at or below the paper's E_dir and E_dist.
-No solve times are recorded (the runs skip the warm-up).
+per hand and variant (the split always at the reference 4 cm, whatever a variant's radius),
+how many hands are at or below the paper's E_dir and E_dist, and ``dist_front.png`` (E_dir
+against E_dist per hand, the published point beside). No solve times are recorded (the
+runs skip the warm-up).
 
 Example (a few CPU-minutes)::
 
@@ -54,6 +56,8 @@ DEFAULT_VARIANTS: tuple[Variant, ...] = (
     Variant("radius 6 cm", weights={"pinch_radius": 0.06}),
     Variant("radius 8 cm", weights={"pinch_radius": 0.08}),
     Variant("radius 12 cm", weights={"pinch_radius": 0.12}),
+    Variant("radius 16 cm", weights={"pinch_radius": 0.16}),
+    Variant("radius 12 cm, weights x4", weights={"pinch_radius": 0.12, "pinch_scale": 4.0}),
     Variant("pinch weights x4", weights={"pinch_scale": 4.0}),
     Variant("radius 8 cm, weights x4", weights={"pinch_radius": 0.08, "pinch_scale": 4.0}),
     Variant("distance scale 0.8", weights={"distance_scale": 0.8}),
@@ -130,6 +134,44 @@ def sweep_markdown(sweep: dict, paper: dict | None, recording: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot_front(sweep: dict, paper: dict | None, out: Path) -> Path:
+    """E_dir against E_dist per hand, one point per variant, the published point as a star."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS
+
+    by_name = {v: k for k, v in PAPER_HANDS.items()}
+    cross = (paper or {}).get("hands_cross", {})
+    cols, prow = cross.get("columns", []), cross.get("rows", {})
+    variants = sweep["variants"]
+    hands = list(next(iter(variants.values())))
+    fig, axes = plt.subplots(2, (len(hands) + 1) // 2, figsize=(4 * ((len(hands) + 1) // 2), 7), squeeze=False)
+    for ax, h in zip(axes.flat, hands, strict=False):
+        for i, (name, rows) in enumerate(variants.items()):
+            r = rows[h]
+            ax.scatter(r["e_dist_mm"], r["e_dir_deg"], s=18, color=f"C{i % 10}", marker="o" if i < 10 else "s",
+                       label=name)  # fmt: skip
+        key = by_name.get(h)
+        if key in prow:
+            pub = dict(zip(cols, prow[key], strict=True))
+            ax.scatter(pub["e_dist_mm"], pub["e_dir_deg"], marker="*", s=120, color="k",
+                       label="published, on the authors' recording")  # fmt: skip
+            ax.axvline(pub["e_dist_mm"], color="k", lw=0.5, ls=":")
+            ax.axhline(pub["e_dir_deg"], color="k", lw=0.5, ls=":")
+        ax.set_title(PAPER_HAND_LABELS.get(key or "", h), fontsize=9)
+        ax.set_xlabel("E_dist (mm)")
+        ax.set_ylabel("E_dir (deg)")
+    axes.flat[0].legend(fontsize=6, loc="best")
+    fig.tight_layout()
+    path = out / "dist_front.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m teleopit_envs.hands.dist_analysis``."""
     from teleopit_envs import paths
@@ -165,7 +207,9 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "dist_sweep.json").write_text(json.dumps(sweep, indent=2, default=float))
     label = f"{Path(str(rec.source)).name} ({len(kp)} frames)"
-    (args.out / "dist_sweep.md").write_text(sweep_markdown(sweep, load_paper_tables(), label))
+    paper = load_paper_tables()
+    (args.out / "dist_sweep.md").write_text(sweep_markdown(sweep, paper, label))
+    plot_front(sweep, paper, args.out)
     print(f"wrote {args.out / 'dist_sweep.md'}")
     return 0
 
