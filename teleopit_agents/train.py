@@ -30,6 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("overrides", nargs="*", help="field=value, e.g. total_env_steps=2e6 ppo.lr=3e-4")
     args = parser.parse_args(argv)
     from teleopit_agents.config import apply_overrides, preset
+    from teleopit_envs.motion.errors import MotionFileError
 
     cfg = preset(args.config)
     pairs = [o if not o.startswith("total_env_steps=") else f"total_env_steps={int(float(o.split('=')[1]))}" for o in args.overrides]
@@ -42,7 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.algo == "sb3-ppo":
         from teleopit_agents.sb3_baseline import train_sb3
 
-        row = train_sb3(cfg, max_iterations=args.max_iterations, progress=not args.no_progress, resume=args.resume)
+        try:
+            row = train_sb3(cfg, max_iterations=args.max_iterations, progress=not args.no_progress, resume=args.resume)
+        except MotionFileError as exc:
+            print(f"teleopit train: {exc}", file=sys.stderr)
+            return 2
         print(row)
         return 0
     from teleopit_agents.ppo import cfg_from_dict, load_checkpoint, train
@@ -63,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         row = train(cfg, resume=args.resume, max_iterations=args.max_iterations, progress=not args.no_progress,
                     max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes)
-    except ResumeRefused as exc:
+    except (ResumeRefused, MotionFileError) as exc:  # MotionFileError: a bad motions= file or dataset spec
         print(f"teleopit train: {exc}", file=sys.stderr)
         return 2
     print({k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()})

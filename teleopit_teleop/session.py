@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -166,7 +167,7 @@ def _load_mcap(path: Path) -> Session:
 def _check_times(times: list[float], name: str, field: str) -> None:
     """Refuse a non-finite time, a gap over :data:`MAX_GAP_S` or a step back over :data:`MAX_BACKSTEP_S`."""
     for k, t in enumerate(times):
-        if t != t or t in (float("inf"), float("-inf")):
+        if not math.isfinite(t):
             raise SessionError(f"{name}: message {k}: field {field} = {t!r} is not a finite time")
     hi = times[0] if times else 0.0
     for k in range(1, len(times)):

@@ -302,6 +302,19 @@ MAX_POSITION_M = 1e4  # a joint farther than 10 km from the origin: wrong units 
 MIN_SKELETON_M = 0.05  # a rest skeleton smaller than this has no usable height
 
 
+def check_positions(pos_w: np.ndarray, source: str, unit_scale: float) -> None:
+    """Refuse joint positions ``(T, J, 3)`` (m) that are not finite or beyond :data:`MAX_POSITION_M`.
+
+    Raises:
+        BodyInputError: naming the source, the first bad frame and its farthest joint distance.
+    """
+    bad = ~np.isfinite(pos_w).all(axis=(1, 2)) | (np.abs(np.nan_to_num(pos_w, nan=np.inf)).max(axis=(1, 2)) > MAX_POSITION_M)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise BodyInputError(f"{source}: frame {k}: joint positions reach {np.abs(pos_w[k]).max():.3g} m "
+                             f"(limit {MAX_POSITION_M:g} m from the origin; unit_scale {unit_scale:g} m per unit)")
+
+
 def nominal_fps(frame_time: float) -> float:
     """``1 / frame_time``, snapped to the nearest integer when within 0.01 (files print 0.008333 for 120 Hz)."""
     fps = 1.0 / frame_time
@@ -328,11 +341,7 @@ def bvh_to_motion(bvh: BvhData, up_axis: str = "y", unit_scale: float = 0.01, na
     up = UP_AXIS_TO_ZUP[up_axis]
     pos, rot, _ = forward_kinematics(bvh)
     pos_w, quat_w = _to_project(pos, rot, up, unit_scale)
-    far = np.abs(pos_w).max(axis=(1, 2)) > MAX_POSITION_M
-    if far.any() or not np.isfinite(pos_w).all():
-        k = int(np.argmax(far | ~np.isfinite(pos_w).all(axis=(1, 2))))
-        raise BodyInputError(f"{bvh.source}: frame {k}: joint positions reach {np.abs(pos_w[k]).max():.3g} m "
-                             f"(limit {MAX_POSITION_M:g} m from the origin; unit_scale {unit_scale:g} m per unit)")
+    check_positions(pos_w, bvh.source, unit_scale)
     rest_pos, rest_rot, rest_end = forward_kinematics(bvh, np.zeros((1, bvh.values.shape[1])))
     rest_pos_w, rest_quat_w = _to_project(rest_pos, rest_rot, up, unit_scale)
     extent = np.ptp(np.concatenate([rest_pos_w[0], rest_end[0] @ up.T * unit_scale]), axis=0).max()

@@ -216,14 +216,14 @@ def load_recording(path: str | Path, fps: float = 30.0, side: str | None = None)
     if path.suffix == ".npz":
         try:
             data = np.load(path, allow_pickle=False)
-        except Exception as err:  # not a zip / npy, an empty file, pickled content (refused)
+        except Exception as err:  # noqa: BLE001 - not a zip / npy, an empty file, pickled content (refused)
             raise RecordingError(f"{path}: not a readable .npz file ({type(err).__name__}: {err})") from None
         with data:
 
             def field(key: str) -> np.ndarray:
                 try:
                     return np.asarray(data[key], dtype=float if key != "valid" else None)
-                except Exception as err:  # an object (pickled) array, text, a damaged member
+                except Exception as err:  # noqa: BLE001 - an object (pickled) array, text, a damaged member
                     raise RecordingError(f"{path}: field {key!r}: cannot read as numbers ({err})") from None
 
             if "fps" in data:
@@ -254,7 +254,7 @@ def load_recording(path: str | Path, fps: float = 30.0, side: str | None = None)
             obj = load_numpy_pickle(path)
         except pickle.UnpicklingError as err:
             raise RecordingError(f"{path}: {err}") from err
-        except Exception as err:  # empty, truncated or not a pickle at all
+        except Exception as err:  # noqa: BLE001 - empty, truncated or not a pickle at all
             raise RecordingError(f"{path}: cannot read pickle ({type(err).__name__}: {err})") from None
         if not isinstance(obj, (list, tuple)):
             raise RecordingError(f"{path}: expected a list of (21, 3) arrays, got {type(obj).__name__}")

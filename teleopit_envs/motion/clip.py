@@ -138,7 +138,7 @@ def load_clip(path: str | Path) -> MotionClip:
             try:
                 value = data[key]
                 fields[key] = value if key in ("joint_names", "name", "source") else np.array(value, dtype=np.float64)
-            except Exception as exc:  # an object (pickled) array, text in a number field, a damaged member
+            except Exception as exc:  # noqa: BLE001 - an object (pickled) array, text in a number field, a damaged member
                 raise MotionFileError(f"{path}: field {key}: cannot read as numbers ({exc})") from None
     if fields["fps"].size != 1:
         raise MotionFileError(f"{path}: field fps: expected one number, got shape {fields['fps'].shape}")

@@ -156,7 +156,7 @@ def read_mjlab_npz(path: str | Path) -> MotionClip:
 def _npz_field(path: Path, z: np.lib.npyio.NpzFile, key: str) -> np.ndarray:
     try:
         return z[key]
-    except Exception as exc:  # object arrays (pickled: refused), a damaged member
+    except Exception as exc:  # noqa: BLE001 - object arrays (pickled: refused), a damaged member
         raise MotionFileError(f"{path}: field {key}: cannot read ({exc})") from None
 
 

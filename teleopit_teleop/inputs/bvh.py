@@ -51,7 +51,16 @@ from pathlib import Path
 
 import numpy as np
 
-from teleopit_envs.body.bvh import UP_AXIS_TO_ZUP, BvhData, FkPlan, forward_kinematics, nominal_fps, parse_bvh, read_bvh_file
+from teleopit_envs.body.bvh import (
+    UP_AXIS_TO_ZUP,
+    BvhData,
+    FkPlan,
+    check_positions,
+    forward_kinematics,
+    nominal_fps,
+    parse_bvh,
+    read_bvh_file,
+)
 from teleopit_envs.body.errors import BodyInputError
 from teleopit_envs.body.frame import HumanFrame
 from teleopit_envs.body.mapping import load_mapping
@@ -202,6 +211,7 @@ class BvhReplaySource(XRSource):
         self.path = str(path)
         self.skeleton = skeleton_from_bvh(bvh, mapping, self.path)
         pos, quat = self.skeleton.decode(bvh.values)
+        check_positions(pos, self.path, self.skeleton.unit_scale)  # a corrupt take is refused here, not frame by frame
         pos.setflags(write=False)
         quat.setflags(write=False)
         self.joint_pos_w, self.joint_quat_w = pos, quat

@@ -1,0 +1,44 @@
+"""Issue 20 item 5: every loader and CLI turns a malformed file into one named error line (exit 2).
+
+The corpus (``malformed_corpus.py``, one file per failure kind per loader) goes through each file's loader,
+which must raise its named exception with the file (and the field / value where meaningful) in the message,
+and through its CLI entries in process (``main([...])``), which must return 2 with exactly one error line on
+stderr naming the file, no traceback, no output holding NaN, within a generous time bound (a hang fails).
+"""
+
+from __future__ import annotations
+
+import atexit
+import shutil
+import tempfile
+from collections import Counter
+from pathlib import Path
+
+import pytest
+from malformed_corpus import build_corpus, run_cli, run_loader
+
+_ROOT = Path(tempfile.mkdtemp(prefix="teleopit-malformed-"))
+atexit.register(shutil.rmtree, _ROOT, True)
+CASES = build_corpus(_ROOT)
+CLI_RUNS = [(c, spec, argv) for c in CASES for spec, argv in c.cli_runs()]
+
+
+def test_the_corpus_covers_every_loader():
+    per = Counter(c.loader for c in CASES)
+    assert set(per) >= {"motion_csv", "motion_pkl", "motion_npz", "clip_npz", "physical", "bvh", "spec", "hand",
+                        "session", "lerobot"}
+    assert all(n >= 4 for k, n in per.items() if k != "motion_other"), per
+    assert len({c.id for c in CASES}) == len(CASES)  # one file per kind per loader
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_loader_refuses_with_a_named_error(case):
+    verdict, detail = run_loader(case)
+    assert verdict == "ok", f"{case.id}: loader {verdict}: {detail}"
+
+
+@pytest.mark.parametrize("case,spec,argv", CLI_RUNS,
+                         ids=[f"{c.id}-{spec.split(':')[0].rsplit('.', 1)[-1]}" for c, spec, _ in CLI_RUNS])
+def test_cli_exits_2_with_one_named_line(case, spec, argv):
+    verdict, detail = run_cli(case, spec, argv)
+    assert verdict == "ok", f"{case.id} via {spec}: {verdict}: {detail}"
