@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which human hand of a recording that carries both (.mcap sessions; default "
                         "right); a hand of the other side follows it mirrored (keypoints.match_side)")  # fmt: skip
     p.add_argument("--hands", default="all",
-                   help=f"'all', 'paper' (the paper's six hands and tables) or a comma list of {list_hands()}")  # fmt: skip
+                   help=f"'all', 'paper' (the paper's six hands and tables) or a comma list of {list_hands()}; "
+                        "<base>_left without a config of its own: <base>_right mirrored (hands.mirror)")  # fmt: skip
     p.add_argument("--methods", default=None,
                    help=f"comma list of {list(METHODS)} (default ours,ours-no-dist,ours-no-frame,mink; "
                         "with --hands paper: ours, plus the ablations on L20)")  # fmt: skip
@@ -79,7 +80,7 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
         run_benchmark,
         save_results,
     )  # fmt: skip
-    from teleopit_envs.hands.model import load_hand
+    from teleopit_envs.hands.mirror import load_hand_or_mirror
     from teleopit_envs.hands.objective import ObjectiveWeights
     from teleopit_envs.hands.recordings import RecordingError, load_recording
     from teleopit_envs.hands.retargeter import SolverSettings
@@ -95,7 +96,7 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
             names = list_hands()
         else:
             names = [h.strip() for h in args.hands.split(",") if h.strip()]
-        hands = [load_hand(n) for n in names]
+        hands = [load_hand_or_mirror(n) for n in names]
         default = "ours" if paper_mode else "ours,ours-no-dist,ours-no-frame,mink"
         methods = [m.strip() for m in (args.methods or default).split(",") if m.strip()]
         bad = [m for m in methods if m not in METHODS]
