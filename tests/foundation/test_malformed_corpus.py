@@ -4,6 +4,8 @@ The corpus (``malformed_corpus.py``, one file per failure kind per loader) goes 
 which must raise its named exception with the file (and the field / value where meaningful) in the message,
 and through its CLI entries in process (``main([...])``), which must return 2 with exactly one error line on
 stderr naming the file, no traceback, no output holding NaN, within a generous time bound (a hang fails).
+At the time of writing: 114 files in 11 groups, 141 CLI runs (``python tests/foundation/malformed_corpus.py``
+prints the table).
 """
 
 from __future__ import annotations
@@ -42,3 +44,20 @@ def test_loader_refuses_with_a_named_error(case):
 def test_cli_exits_2_with_one_named_line(case, spec, argv):
     verdict, detail = run_cli(case, spec, argv)
     assert verdict == "ok", f"{case.id} via {spec}: {verdict}: {detail}"
+
+
+def test_every_real_clip_passes_the_plausibility_checks(data_root):
+    """No clip of the shared data (nor the project's own) is refused by the root-height, upside-down, speed and
+    joint-excess checks (their thresholds keep a margin: root z 0.05-1.14 m, <= 15 % of frames upside down,
+    root <= 6.8 m/s, joints <= 37 rad/s and <= 0.02 rad past a limit, measured when they were added)."""
+    import warnings
+
+    from teleopit_envs.motion.loaders import find_motion_files, load_motion
+    from teleopit_envs.motion.synthetic import BUILTIN_DIR
+
+    files = find_motion_files(data_root / "motions") + find_motion_files(BUILTIN_DIR)
+    assert len(files) >= 60
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for f in files:
+            load_motion(f)
