@@ -64,10 +64,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         session = load_replay(args.session)
         clip = session_to_clip(session, args.fps, args.height)
+        save_clip(clip, args.out)  # refuses a clip holding NaN (MotionFileError, a ValueError)
     except (SessionError, ValueError, OSError) as exc:
         msg = str(exc) if args.session in str(exc) else f"{args.session}: {exc}"
         print(f"teleopit retarget-session: {msg}", file=sys.stderr)
         return 2
-    save_clip(clip, args.out)
     print(f"{args.out}: {clip.num_frames} frames at {clip.fps:g} Hz ({clip.duration:.2f} s) from {session.name!r}")
     return 0

@@ -95,8 +95,17 @@ class MotionClip:
 
 
 def save_clip(clip: MotionClip, path: str | Path, dtype: type = np.float64) -> Path:
-    """Write ``clip`` in the project's clip format (``.npz``); ``dtype=np.float32`` halves the file (read back as float64)."""
+    """Write ``clip`` in the project's clip format (``.npz``); ``dtype=np.float32`` halves the file (read back as float64).
+
+    Raises:
+        MotionFileError: the clip holds NaN or inf (nothing is written).
+    """
     path = Path(path)
+    for name in ("root_pos", "root_quat_wxyz", "joint_pos"):  # never write NaN / inf into a clip file
+        bad = ~np.isfinite(np.asarray(getattr(clip, name), dtype=np.float64)).all(axis=1)
+        if bad.any():
+            raise MotionFileError(f"{path}: not written: clip {clip.name!r} field {name} holds NaN/inf from frame "
+                                  f"{int(np.argmax(bad))} ({int(bad.sum())} frames)")
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
         np.savez_compressed(

@@ -465,6 +465,8 @@ def build_corpus(root: Path) -> list[Case]:
                  lambda p: mcap_session(p, times=[int(1e9 + k * 1e7) if k != 3 else 2**63 - 1 for k in range(len(wire))]),
                  "time")
     for c in cases:
+        if c.loader == "session" and c.kind in ("gz_garbage", "time_nan", "mcap_garbage", "rate_text"):
+            c.extra_cli.append(("teleopit_teleop.cli:xr_send_main", ["{file}", "--port", "1", "--duration", "0.1"]))
         if c.loader == "session" and c.kind in ("rate_nan", "time_huge", "mcap_truncated", "binary"):
             c.extra_cli.append(("teleopit_teleop.cli:teleop_main",
                                 ["--input", "replay:{file}", "--robot", "fake", "--camera", "off", "--no-keyboard",

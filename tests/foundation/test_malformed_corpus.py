@@ -61,3 +61,17 @@ def test_every_real_clip_passes_the_plausibility_checks(data_root):
         warnings.simplefilter("ignore")
         for f in files:
             load_motion(f)
+
+
+def test_save_clip_never_writes_nan(tmp_path):
+    import numpy as np
+
+    from teleopit_envs.motion.clip import MotionClip, save_clip
+    from teleopit_envs.motion.errors import MotionFileError
+
+    joints = np.zeros((3, 29))
+    joints[1, 4] = np.nan
+    clip = MotionClip("c", 30.0, np.zeros((3, 3)), np.tile([1.0, 0, 0, 0], (3, 1)), joints)
+    with pytest.raises(MotionFileError, match=r"c\.npz: not written: .*joint_pos holds NaN/inf from frame 1"):
+        save_clip(clip, tmp_path / "c.npz")
+    assert not (tmp_path / "c.npz").exists()
