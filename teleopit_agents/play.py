@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     import sys
 
+    from teleopit_agents.policy import PolicyFileError
     from teleopit_agents.safe_load import UnsafePolicyFileError
     from teleopit_envs.motion.errors import MotionFileError
 
@@ -64,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
 
             load_motions(str(args.clip))
         result = rollout(args.policy, args.clip, args.seconds, args.start, args.video)
-    except (MotionFileError, UnsafePolicyFileError, OSError) as exc:
+    except (MotionFileError, PolicyFileError, UnsafePolicyFileError, OSError) as exc:
         print(f"teleopit play: {exc}", file=sys.stderr)
         return 2
     print(f"{result['clip']}: tracked {result['seconds']:.2f} s ({result['steps']} steps), ended by {result['termination']}")

@@ -19,6 +19,10 @@ import numpy as np
 import torch
 
 
+class PolicyFileError(ValueError):
+    """A policy file that cannot be read (corrupt, truncated, not the format its suffix says); names the file."""
+
+
 class TrackingPolicy:
     """``policy(obs (B,167), obs_history (B,10,167)) -> actions (B,29)``, deterministic, numpy in and out."""
 
@@ -33,13 +37,22 @@ class TrackingPolicy:
 
     @staticmethod
     def load(path: str | Path) -> TrackingPolicy:
+        """Read an export (``.pt`` TorchScript, ``.pt2`` torch.export, a TWIST2 ``.onnx``).
+
+        Raises:
+            FileNotFoundError: no such file.
+            PolicyFileError: (a ``ValueError``) a corrupt file or sidecar JSON, an unsupported suffix.
+        """
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"{path}: no such policy file")
         meta: dict = {}
         side = path.with_suffix(".json")
         if side.exists():
-            meta = json.loads(side.read_text())
+            try:
+                meta = json.loads(side.read_text())
+            except (ValueError, UnicodeDecodeError) as exc:
+                raise PolicyFileError(f"{side} (the metadata of {path}): not JSON ({exc})") from None
         if path.suffix == ".pt2":
             from teleopit_agents.safe_load import load_exported_program
 
@@ -48,11 +61,14 @@ class TrackingPolicy:
             return load_policy(path)
         elif path.suffix == ".pt":
             extra = {"meta.json": ""}
-            module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
-            if extra["meta.json"]:
-                meta = {**json.loads(extra["meta.json"]), **meta}
+            try:
+                module = torch.jit.load(str(path), map_location="cpu", _extra_files=extra)
+                if extra["meta.json"]:
+                    meta = {**json.loads(extra["meta.json"]), **meta}
+            except (RuntimeError, ValueError) as exc:  # not a TorchScript zip, a damaged one, bad meta.json
+                raise PolicyFileError(f"{path}: not a readable TorchScript policy ({str(exc).splitlines()[0]})") from None
         else:
-            raise ValueError(f"{path}: unsupported policy format {path.suffix!r} (use .pt or .pt2)")
+            raise PolicyFileError(f"{path}: unsupported policy format {path.suffix!r} (use .pt or .pt2)")
         if meta.get("g1_xml_sha256"):
             from teleopit_envs.robots.g1_model import check_xml_matches_trained
 
@@ -144,7 +160,10 @@ def load_policy(spec: str | Path, threads: int = 1):
     if path.suffix == ".onnx":
         import onnxruntime as ort
 
-        inputs = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).get_inputs()
+        try:
+            inputs = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).get_inputs()
+        except Exception as exc:  # noqa: BLE001 - onnxruntime's own error types (InvalidProtobuf, ...)
+            raise PolicyFileError(f"{path}: not a readable ONNX model ({str(exc).splitlines()[0]})") from None
         if len(inputs) == 1 and inputs[0].shape[-1] == twist2.OBS_DIM:
             return OnnxTwist2Policy(path, twist2.contract_g1_mjlab(), threads)
         raise ValueError(f"{path}: an ONNX with inputs {[(i.name, i.shape) for i in inputs]}; only TWIST2 trackers "

@@ -31,7 +31,7 @@ T = 60  # frames of a valid base clip
 class Case:
     """One malformed file and where it goes."""
 
-    loader: str  # corpus group: motion_csv, motion_pkl, motion_npz, clip_npz, physical, bvh, spec, hand, session, lerobot
+    loader: str  # corpus group: motion_csv, motion_pkl, motion_npz, clip_npz, physical, bvh, spec, hand, session, lerobot, policy
     kind: str  # failure kind
     path: Path
     load: Callable[[Path], object]  # the loader call; must raise ``exc``
@@ -512,6 +512,36 @@ def build_corpus(root: Path) -> list[Case]:
     lerobot_case("nan_state", lambda p: _raw_json_session(p, nan_at=7), "joint_pos", "NaN", "tick 7")
     lerobot_case("width_varies", lambda p: robot_session(p, lambda k: np.zeros(43 if k < 20 else 41)), "width")
     lerobot_case("non_numeric_state", lambda p: _text_state_session(p), "joint_pos")
+    # --- policy files: agents.policy.TrackingPolicy.load / load_policy; CLI `play --policy FILE`, `bench tracking --policy FILE`
+    from teleopit_agents.policy import load_policy
+    from teleopit_envs.paths import ASSETS_DIR
+
+    pdir = root / "policies"
+    pdir.mkdir(exist_ok=True)
+    real_pt = (ASSETS_DIR / "policies" / "g1track.pt").read_bytes()
+
+    def policy_case(kind: str, name: str, content: bytes, *words: str, sidecar: str | None = None) -> None:
+        path = pdir / name
+        path.write_bytes(content)
+        if sidecar is not None:
+            path.with_suffix(".json").write_text(sidecar)
+        out = pdir / f"{kind}_out"
+        cases.append(Case("policy", kind, path, load_policy, ValueError, "teleopit_agents.play:main",
+                          ["--policy", "{file}", "--seconds", "0.1"], tuple(words), out=out,
+                          extra_cli=[("benchmarks.bench_tracking:main", ["--policy", "{file}", "--motions", "builtin",
+                                                                         "--subset", "b", "--out", "{out}"])]))
+
+    policy_case("pt_garbage", "garbage.pt", GARBAGE, "TorchScript")
+    policy_case("pt_empty", "empty.pt", b"", "TorchScript")
+    policy_case("pt_truncated", "trunc.pt", real_pt[: len(real_pt) // 2], "TorchScript")
+    policy_case("pt_bad_sidecar", "sidecar.pt", real_pt, ".json", "JSON", sidecar="{not json")
+    policy_case("pt2_garbage", "garbage.pt2", GARBAGE, "torch.export")
+    policy_case("onnx_garbage", "garbage.onnx", GARBAGE, "ONNX")
+    policy_case("unknown_suffix", "policy.bin", b"x", ".bin")
+    for c in cases:
+        if c.id in ("policy-pt_truncated", "policy-pt2_garbage"):
+            c.extra_cli.append(("teleopit_teleop.cli:teleop_main", ["--policy", "{file}", "--robot", "fake", "--camera", "off",
+                                                                    "--no-keyboard", "--duration", "0.2"]))
     return cases
 
 

@@ -4,7 +4,7 @@ The corpus (``malformed_corpus.py``, one file per failure kind per loader) goes 
 which must raise its named exception with the file (and the field / value where meaningful) in the message,
 and through its CLI entries in process (``main([...])``), which must return 2 with exactly one error line on
 stderr naming the file, no traceback, no output holding NaN, within a generous time bound (a hang fails).
-At the time of writing: 114 files in 11 groups, 141 CLI runs (``python tests/foundation/malformed_corpus.py``
+At the time of writing: 121 files in 12 groups, 161 CLI runs (``python tests/foundation/malformed_corpus.py``
 prints the table).
 """
 
@@ -28,7 +28,7 @@ CLI_RUNS = [(c, spec, argv) for c in CASES for spec, argv in c.cli_runs()]
 def test_the_corpus_covers_every_loader():
     per = Counter(c.loader for c in CASES)
     assert set(per) >= {"motion_csv", "motion_pkl", "motion_npz", "clip_npz", "physical", "bvh", "spec", "hand",
-                        "session", "lerobot"}
+                        "session", "lerobot", "policy"}
     assert all(n >= 4 for k, n in per.items() if k != "motion_other"), per
     assert len({c.id for c in CASES}) == len(CASES)  # one file per kind per loader
 
