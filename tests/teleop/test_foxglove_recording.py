@@ -40,7 +40,10 @@ def _node_reader() -> list[str]:
         )
         if proc.returncode != 0:
             pytest.skip(f"npm ci in {READER_DIR} failed (no npm registry?): {proc.stderr.strip()[-500:]}")
-    return [node, str(READER_DIR / "read_mcap.mjs")]
+    # coreutils' timeout bounds the reader by itself (once, under a fully loaded suite, a reader ran on for 17 min
+    # past subprocess.run's own timeout); the Python timeout stays as a second bound.
+    guard = [t, "-k", "5", "100"] if (t := shutil.which("timeout")) else []
+    return [*guard, node, str(READER_DIR / "read_mcap.mjs")]
 
 
 def _state(k: int) -> dict:

@@ -15,7 +15,8 @@ const readable = {
   size: async () => BigInt((await handle.stat()).size),
   read: async (offset, size) => {
     const buf = new Uint8Array(Number(size));
-    await handle.read(buf, 0, Number(size), Number(offset));
+    const { bytesRead } = await handle.read(buf, 0, Number(size), Number(offset));
+    if (bytesRead !== Number(size)) throw new Error(`${path}: short read at ${offset}: ${bytesRead} of ${size} bytes`);
     return buf;
   },
 };
