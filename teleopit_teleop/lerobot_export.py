@@ -249,6 +249,7 @@ def write_video(episodes: list[Episode], path: Path, fps: int, encoding: VideoEn
     spans: list[tuple[float, float]] = []
     samples: list[np.ndarray] = []
     shape: tuple[int, int] | None = None
+    keep = _SchedulingGuard()  # SVT-AV1 switches the calling thread to SCHED_FIFO 99 when it runs as root
     container = av.open(str(path), "w")
     try:
         stream = None
@@ -280,6 +281,7 @@ def write_video(episodes: list[Episode], path: Path, fps: int, encoding: VideoEn
                 last_pts = frame.pts
                 for packet in stream.encode(frame):
                     container.mux(packet)
+                keep.restore()
             end = last_pts + period
             spans.append((offset / (1000 * fps), end / (1000 * fps)))
             samples.append(np.stack(picked))
@@ -289,8 +291,31 @@ def write_video(episodes: list[Episode], path: Path, fps: int, encoding: VideoEn
                 container.mux(packet)
     finally:
         container.close()
+        keep.restore()
     assert shape is not None
     return VideoResult(shape, spans, samples)
+
+
+class _SchedulingGuard:
+    """Puts the calling thread's scheduling policy back as it was when the guard was made.
+
+    SVT-AV1 (the AV1 encoder LeRobot uses) moves the thread that starts it to real-time ``SCHED_FIFO`` priority 99
+    when the process may (root). Left so, every later thread and child of the process runs real-time: a spinning
+    one then starves the others on its core (the test suite hung on it twice: a Node reader and a viewer child
+    that never got the CPU back, with their timeouts unable to fire).
+    """
+
+    def __init__(self) -> None:
+        self.policy = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
+        self.param = os.sched_getparam(0) if self.policy is not None else None
+
+    def restore(self) -> None:
+        if self.policy is None or os.sched_getscheduler(0) == self.policy:
+            return
+        try:
+            os.sched_setscheduler(0, self.policy, self.param)
+        except OSError:  # not permitted: nothing else to do, and nothing was changed by us
+            pass
 
 
 # ----------------------------------------------------------------------------------------------- parquet

@@ -85,3 +85,15 @@ def test_refusals_name_the_reason(tmp_path, capsys):
         export_lerobot([tmp_path / "s.mcap"], tmp_path / "b", fps=10)
     assert main([str(tmp_path / "s.mcap"), "--out", str(tmp_path / "c"), "--fps", "10"]) == 2
     assert "--fps 30" in capsys.readouterr().err
+
+
+def test_the_export_leaves_the_scheduling_policy_as_it_was(tmp_path):
+    # SVT-AV1 moves the thread that starts it to SCHED_FIFO 99 when it may (root): afterwards every thread and child
+    # of the process ran real-time, and a spinning child starved the rest (two hung test runs).
+    import os
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    write_session(tmp_path / "s.mcap")
+    export_lerobot([tmp_path / "s.mcap"], tmp_path / "ds", task="t")
+    assert (tmp_path / "ds" / "videos").exists()
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
