@@ -375,8 +375,11 @@ def test_runtime_sends_the_neck_camera_and_keeps_control_when_video_fails(short_
     def client() -> None:
         try:
             assert _wait(lambda: rt.video.running and rt.camera.frames >= 2, 30.0)
-            rx, result["ok1"] = _receive(rt.video.url, 5, timeout_s=10.0)
-            result["frame"] = rx.last
+            frames: list = []
+            rx, result["ok1"] = _receive(rt.video.url, 5, lambda rgb, t: frames.append(rgb), timeout_s=10.0)
+            # the most textured of the first frames: a zero-action G1 can sink and put its neck camera under the
+            # floor (a black frame, docs/teleop.md) before the last of them is sent
+            result["frame"] = max(frames, key=lambda f: float(f.std())) if frames else rx.last
             steps = rt.control.policy_steps
             rt.supervisor.workers["video"].kill()  # the worker dies: restarted, the sender keeps running
             assert _wait(lambda: rt.supervisor.workers["video"].restarts == 1, 5.0)
