@@ -30,6 +30,8 @@ import warnings
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
+
 #: Distributions the lent machine lacks (its image: PyTorch, NumPy, SciPy, ...; device/KINDS.md).
 WHEELS = ("mujoco", "mujoco-core", "mujoco-menagerie", "gymnasium", "farama-notifications", "torchrl", "tensordict",
           "pyvers", "hoptorch", "PyOpenGL")
@@ -53,7 +55,7 @@ def pack_data(out: Path, spec: str | None, split: str) -> dict:
         warnings.simplefilter("ignore")  # the loader's notes (trims, normalisations) are in each clip's notes
         clips = load_split(split, spec=spec)
     for i, clip in enumerate(clips):
-        save_clip(clip, motions / f"{i:03d}_{_safe(clip.name)}.npz", dtype=__import__("numpy").float32)
+        save_clip(clip, motions / f"{i:03d}_{_safe(clip.name)}.npz", dtype=np.float32)
     return {"clips": len(clips), "seconds": round(sum(c.duration for c in clips), 1)}
 
 
