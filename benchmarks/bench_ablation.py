@@ -27,8 +27,11 @@ DEFAULT_DIR = Path("assets/policies/ablations")
 VARIANTS = {"full": "full", "no_history": "w/o history", "no_rewind": "w/o rewind"}
 NAME_PATTERN = re.compile(r"^(?P<variant>full|no[_-]?history|no[_-]?rewind)[_-]seed(?P<seed>\d+)$", re.IGNORECASE)
 #: The env id each variant is trained on (checked against the policy's metadata when it has one).
-VARIANT_ENV = {"full": "Teleopit/G1Track-v0", "no_history": "Teleopit/G1Track-NoHistory-v0",
-               "no_rewind": "Teleopit/G1Track-NoRewind-v0"}
+VARIANT_ENV = {
+    "full": "Teleopit/G1Track-v0",
+    "no_history": "Teleopit/G1Track-NoHistory-v0",
+    "no_rewind": "Teleopit/G1Track-NoRewind-v0",
+}
 PAPER_BUDGET = "4 GPUs x 4096 envs x 20k iterations = 7.9e9 env-steps"
 PAPER_ENV_STEPS = 7.9e9
 TABLE_KEYS = ("sr", "survival", "mpjpe_m", "root_pos_m", "root_ori_rad", "root_vel_mps")
@@ -107,8 +110,11 @@ def aggregate(policies: list[AblationPolicy], table: dict[str, dict[str, dict]])
         for variant in VARIANTS:
             members = [entries[p.name] for p in policies if p.variant == variant and p.name in entries]
             if members:
-                out[subset][variant] = {"windows": members[0]["windows"], "policies": len(members),
-                                        **{k: spread([m[k] for m in members]) for k in TABLE_KEYS}}
+                out[subset][variant] = {
+                    "windows": members[0]["windows"],
+                    "policies": len(members),
+                    **{k: spread([m[k] for m in members]) for k in TABLE_KEYS},
+                }
     return out
 
 
@@ -148,16 +154,25 @@ def table_markdown(agg: dict[str, dict[str, dict]], budget: str) -> str:
         head += [f"{s} SR (n={n}){small}", f"{s} survival", f"{s} MPJPE (m)"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for label in VARIANTS.values():
-        lines.append("| " + " | ".join([f"Teleopit {label} (published, on the authors' data)"]
-                                       + [bt.NOT_AVAILABLE] * (len(head) - 1)) + " |")
+        lines.append(
+            "| "
+            + " | ".join([f"Teleopit {label} (published, on the authors' data)"] + [bt.NOT_AVAILABLE] * (len(head) - 1))
+            + " |"
+        )
     for variant, label in VARIANTS.items():
         row = [f"ours: {label}"]
         for entries in agg.values():
             e = entries.get(variant)
             row += ["-"] * 3 if e is None else [_cell(e["sr"]), _cell(e["survival"]), _cell(e["mpjpe_m"], 4)]
         lines.append("| " + " | ".join(row) + " |")
-    intro = ["# Ablation", "", budget, "Ours: mean +- sample standard deviation over seeds; MPJPE over successful windows only.",
-             f"The published rows are {bt.NOT_AVAILABLE}.", ""]
+    intro = [
+        "# Ablation",
+        "",
+        budget,
+        "Ours: mean +- sample standard deviation over seeds; MPJPE over successful windows only.",
+        f"The published rows are {bt.NOT_AVAILABLE}.",
+        "",
+    ]
     return "\n".join(intro + lines) + "\n"
 
 
@@ -181,14 +196,22 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     policies = find_policies(args.dir)
     if not policies:
-        print(f"teleopit bench ablation: no ablation policies under {args.dir} (expected files named "
-              f"full_seed0.pt, no_history_seed0.pt, no_rewind_seed0.pt, ...: export one policy per variant and seed, "
-              f"trained on {', '.join(VARIANT_ENV.values())})", file=sys.stderr)
+        print(
+            f"teleopit bench ablation: no ablation policies under {args.dir} (expected files named "
+            f"full_seed0.pt, no_history_seed0.pt, no_rewind_seed0.pt, ...: export one policy per variant and seed, "
+            f"trained on {', '.join(VARIANT_ENV.values())})",
+            file=sys.stderr,
+        )
         return 1
     try:
         subsets = bt.parse_subsets(args.motions, args.subset)
-        cfg = bt.BenchCfg(horizon_s=args.horizon, stride_s=args.stride, max_windows=args.max_windows, nthread=args.threads,
-                          progress=not args.no_progress)
+        cfg = bt.BenchCfg(
+            horizon_s=args.horizon,
+            stride_s=args.stride,
+            max_windows=args.max_windows,
+            nthread=args.threads,
+            progress=not args.no_progress,
+        )
     except ValueError as e:
         print(f"teleopit bench ablation: {e}", file=sys.stderr)
         return 2
@@ -205,10 +228,16 @@ def main(argv: list[str] | None = None) -> int:
     agg = aggregate(policies, table)
     args.out.mkdir(parents=True, exist_ok=True)
     budget = budget_line(metas)
-    doc = {"subsets": agg, "per_policy": table, "budget": {"ours": budget, "paper": PAPER_BUDGET},
-           "policies": {p.name: {"path": str(p.path), "variant": p.variant, "seed": p.seed, "meta": m} for p, m in zip(policies, metas)},
-           "config": {"horizon_s": cfg.horizon_s, "stride_s": cfg.stride_s, "max_windows": cfg.max_windows},
-           "machine": machine_record(start, snapshot())}
+    doc = {
+        "subsets": agg,
+        "per_policy": table,
+        "budget": {"ours": budget, "paper": PAPER_BUDGET},
+        "policies": {
+            p.name: {"path": str(p.path), "variant": p.variant, "seed": p.seed, "meta": m} for p, m in zip(policies, metas)
+        },
+        "config": {"horizon_s": cfg.horizon_s, "stride_s": cfg.stride_s, "max_windows": cfg.max_windows},
+        "machine": machine_record(start, snapshot()),
+    }
     (args.out / "ablation.json").write_text(json.dumps(doc, indent=2, default=str))
     (args.out / "ablation.md").write_text(table_markdown(agg, budget))
     bt.write_csv(args.out / "windows.csv", rows, cfg.horizon_steps)

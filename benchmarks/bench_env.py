@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
             replay = replay_physics(env, rec, threads, q0, v0)
             results["batched"][f"n{n}_t{threads}"] = rate
             results["ceiling"][f"n{n}_t{threads}"] = replay
-            _log(f"N={n:4d} threads={threads}: env {rate:8.0f} env-steps/s   physics replay {replay:8.0f}   ratio {rate / replay:.2f}")
+            _log(
+                f"N={n:4d} threads={threads}: env {rate:8.0f} env-steps/s   physics replay {replay:8.0f}   ratio {rate / replay:.2f}"
+            )
     best_n = max(args.sizes, key=lambda n: results["batched"].get(f"n{n}_t1", 0))
     results["ratio"] = results["batched"][f"n{best_n}_t1"] / results["ceiling"][f"n{best_n}_t1"]
     results["ratio_n"] = best_n

@@ -49,8 +49,17 @@ def evaluate_val(policy_path: Path, spec: str, split: str, stride_s: float, max_
     return table[split][policy_path.stem]
 
 
-def run(minutes: float, config: str, overrides: list[str], out: Path, spec: str, split: str, stride_s: float,
-        max_windows: int | None = None, resume: Path | None = None) -> dict:
+def run(
+    minutes: float,
+    config: str,
+    overrides: list[str],
+    out: Path,
+    spec: str,
+    split: str,
+    stride_s: float,
+    max_windows: int | None = None,
+    resume: Path | None = None,
+) -> dict:
     from teleopit_agents import ppo
     from teleopit_agents.config import apply_overrides, preset
     from teleopit_agents.export import export
@@ -69,23 +78,44 @@ def run(minutes: float, config: str, overrides: list[str], out: Path, spec: str,
     eval_s = time.perf_counter() - t1
     end = machine.snapshot()
     rows = curve(out / "run" / "progress.csv")
-    steps_per_s = (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"]) if len(rows) > 1 else None
+    steps_per_s = (
+        (rows[-1]["env_steps"] - rows[0]["env_steps"]) / (rows[-1]["wall_s"] - rows[0]["wall_s"]) if len(rows) > 1 else None
+    )
     return {
-        "config": config, "resumed_from": str(resume) if resume else None, "overrides": overrides, "budget_minutes": minutes,
-        "env_steps": int(last.get("env_steps", 0)), "iterations": int(last.get("iteration", 0)),
-        "train_wall_s": train_s, "env_steps_per_s": steps_per_s, "eval_wall_s": eval_s,
-        "val": {"spec": spec, "split": split, "stride_s": stride_s, "windows": summary["windows"],
-                "survival": summary["survival"], "sr": summary["sr"], "sr_ci95": summary["sr_ci95"],
-                "mpjpe_mm": summary.get("mpjpe"), "termination_causes": summary["termination_causes"]},
-        "curve": rows, "machine": {**machine.machine_record(start, end), "others_during_training": others.record()},
+        "config": config,
+        "resumed_from": str(resume) if resume else None,
+        "overrides": overrides,
+        "budget_minutes": minutes,
+        "env_steps": int(last.get("env_steps", 0)),
+        "iterations": int(last.get("iteration", 0)),
+        "train_wall_s": train_s,
+        "env_steps_per_s": steps_per_s,
+        "eval_wall_s": eval_s,
+        "val": {
+            "spec": spec,
+            "split": split,
+            "stride_s": stride_s,
+            "windows": summary["windows"],
+            "survival": summary["survival"],
+            "sr": summary["sr"],
+            "sr_ci95": summary["sr_ci95"],
+            "mpjpe_mm": summary.get("mpjpe"),
+            "termination_causes": summary["termination_causes"],
+        },
+        "curve": rows,
+        "machine": {**machine.machine_record(start, end), "others_during_training": others.record()},
     }
 
 
 def main(argv: list[str] | None = None) -> int:
     from teleopit_envs.motion.dataset import DEFAULT_SPEC
 
-    p = argparse.ArgumentParser(prog="teleopit bench learn", description=__doc__.splitlines()[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n", 1)[1])
+    p = argparse.ArgumentParser(
+        prog="teleopit bench learn",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n", 1)[1],
+    )
     p.add_argument("--minutes", type=float, required=True, help="training wall-time budget")
     p.add_argument("--config", default="cpu", choices=["cpu", "paper"])
     p.add_argument("--out", type=Path, default=Path("out/bench_learn"))
@@ -93,21 +123,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--split", default="val")
     p.add_argument("--stride", type=float, default=2.5, help="seconds between window starts")
     p.add_argument("--max-windows", type=int, default=None, help="first N windows only (smoke runs)")
-    p.add_argument("--resume", type=Path, default=None,
-                   help="start from this checkpoint instead of from scratch (variants that keep the network: the "
-                        "campaign's next M minutes under each)")
+    p.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        help="start from this checkpoint instead of from scratch (variants that keep the network: the "
+        "campaign's next M minutes under each)",
+    )
     p.add_argument("overrides", nargs="*", help="field=value, e.g. ppo.desired_kl=0.02 num_envs=512")
     args = p.parse_args(argv)
     if args.minutes <= 0:
         p.error(f"--minutes must be > 0, got {args.minutes}")
     args.out.mkdir(parents=True, exist_ok=True)
-    result = run(args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows,
-                 args.resume)
+    result = run(
+        args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows, args.resume
+    )
     (args.out / "learn.json").write_text(json.dumps(result, indent=2))
     v = result["val"]
-    print(f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps']:,} env-steps in "
-          f"{result['train_wall_s']:.0f} s ({result['env_steps_per_s'] or float('nan'):.0f}/s); val n={v['windows']} "
-          f"survival {v['survival']:.3f} SR {v['sr']:.2f}; contended={result['machine']['contended']}")
+    print(
+        f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps']:,} env-steps in "
+        f"{result['train_wall_s']:.0f} s ({result['env_steps_per_s'] or float('nan'):.0f}/s); val n={v['windows']} "
+        f"survival {v['survival']:.3f} SR {v['sr']:.2f}; contended={result['machine']['contended']}"
+    )
     print(f"wrote {args.out / 'learn.json'}", file=sys.stderr)
     return 0
 

@@ -69,8 +69,16 @@ class OthersMonitor:
 def bench_cfg(num_envs: int, threads: int, motions: str | None, log_dir: str):
     from teleopit_agents.config import preset
 
-    return dataclasses.replace(preset("cpu"), num_envs=num_envs, env_threads=threads, torch_threads=threads, motions=motions,
-                               log_dir=log_dir, checkpoint_every=10**9, total_env_steps=10**12)
+    return dataclasses.replace(
+        preset("cpu"),
+        num_envs=num_envs,
+        env_threads=threads,
+        torch_threads=threads,
+        motions=motions,
+        log_dir=log_dir,
+        checkpoint_every=10**9,
+        total_env_steps=10**12,
+    )
 
 
 def run_torchrl(cfg, iterations: int) -> dict:
@@ -86,9 +94,15 @@ def run_torchrl(cfg, iterations: int) -> dict:
     frames = cfg.num_envs * cfg.ppo.steps_per_env
     times = np.array([frames / float(r["steps_per_s"]) for r in rows])
     collect = np.array([float(r["collect_share"]) for r in rows]) * times
-    return {"env_steps_per_s": float(frames * len(times) / times.sum()), "collect_share": float(collect.sum() / times.sum()),
-            "best_iteration_env_steps_per_s": float(frames / times.min()),
-            "iterations_timed": len(times), "wall_s_incl_setup": wall, "kl_last": float(rows[-1]["kl"]), "lr_last": float(rows[-1]["lr"])}
+    return {
+        "env_steps_per_s": float(frames * len(times) / times.sum()),
+        "collect_share": float(collect.sum() / times.sum()),
+        "best_iteration_env_steps_per_s": float(frames / times.min()),
+        "iterations_timed": len(times),
+        "wall_s_incl_setup": wall,
+        "kl_last": float(rows[-1]["kl"]),
+        "lr_last": float(rows[-1]["lr"]),
+    }
 
 
 def run_sb3(cfg, iterations: int) -> dict:
@@ -99,9 +113,13 @@ def run_sb3(cfg, iterations: int) -> dict:
     wall = time.perf_counter() - t0
     it = np.array(row["iteration_times"][1:] or row["iteration_times"])  # (k, 2): collect_s, update_s
     frames = cfg.num_envs * cfg.ppo.steps_per_env
-    return {"env_steps_per_s": float(frames * len(it) / it.sum()), "collect_share": float(it[:, 0].sum() / it.sum()),
-            "best_iteration_env_steps_per_s": float(frames / it.sum(axis=1).min()),
-            "iterations_timed": len(it), "wall_s_incl_setup": wall}
+    return {
+        "env_steps_per_s": float(frames * len(it) / it.sum()),
+        "collect_share": float(it[:, 0].sum() / it.sum()),
+        "best_iteration_env_steps_per_s": float(frames / it.sum(axis=1).min()),
+        "iterations_timed": len(it),
+        "wall_s_incl_setup": wall,
+    }
 
 
 def run_sim(cfg, steps: int) -> float:
@@ -138,9 +156,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sim-steps", type=int, default=48, help="simulator-only steps per env")
     parser.add_argument("--motions", default="builtin", help="clips: 'builtin' (default, no data needed) or a path / spec")
     parser.add_argument("--no-sb3", action="store_true", help="skip the SB3 baseline")
-    parser.add_argument("--variant", action="append", default=[], metavar="LABEL=FIELD=VALUE[,FIELD=VALUE]",
-                        help="also time the recipe with these overrides (repeatable), e.g. "
-                             "nocritichist=network.critic_history=False")
+    parser.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="LABEL=FIELD=VALUE[,FIELD=VALUE]",
+        help="also time the recipe with these overrides (repeatable), e.g. nocritichist=network.critic_history=False",
+    )
     args = parser.parse_args(argv)
     variants = {}
     for v in args.variant:
@@ -155,8 +177,15 @@ def main(argv: list[str] | None = None) -> int:
 
     num_envs = args.num_envs or preset("cpu").num_envs
     start = snapshot()
-    results: dict = {"preset": "cpu", "num_envs": num_envs, "steps_per_env": preset("cpu").ppo.steps_per_env,
-                     "iterations": args.iterations, "motions": args.motions, "torch": torch.__version__, "runs": {}}
+    results: dict = {
+        "preset": "cpu",
+        "num_envs": num_envs,
+        "steps_per_env": preset("cpu").ppo.steps_per_env,
+        "iterations": args.iterations,
+        "motions": args.motions,
+        "torch": torch.__version__,
+        "runs": {},
+    }
     with tempfile.TemporaryDirectory(prefix="bench_ppo_") as tmp:
         for threads in args.threads:
             key = f"t{threads}"
@@ -172,8 +201,10 @@ def main(argv: list[str] | None = None) -> int:
             rate = entry["torchrl"]["env_steps_per_s"]
             entry["torchrl"]["sim_share"] = rate / entry["sim_env_steps_per_s"]
             entry["torchrl"]["learner_share"] = 1.0 - entry["torchrl"]["sim_share"]
-            _log(f"  {rate:.0f} env-steps/s (collection {entry['torchrl']['collect_share']:.0%}, "
-                 f"simulator {entry['torchrl']['sim_share']:.0%} of each env-step; others' CPU {_fmt(entry['torchrl'])})")
+            _log(
+                f"  {rate:.0f} env-steps/s (collection {entry['torchrl']['collect_share']:.0%}, "
+                f"simulator {entry['torchrl']['sim_share']:.0%} of each env-step; others' CPU {_fmt(entry['torchrl'])})"
+            )
             for label, overrides in variants.items():
                 _log(f"threads={threads}: TorchRL PPO, variant {label} ({', '.join(overrides)}) ...")
                 vcfg = dataclasses.replace(apply_overrides(cfg, overrides), log_dir=f"{tmp}/torchrl_{key}_{label}")
@@ -184,8 +215,10 @@ def main(argv: list[str] | None = None) -> int:
                 run["sim_share"] = run["env_steps_per_s"] / entry["sim_env_steps_per_s"]
                 run["vs_preset"] = run["env_steps_per_s"] / rate
                 entry.setdefault("variants", {})[label] = run
-                _log(f"  {run['env_steps_per_s']:.0f} env-steps/s ({run['vs_preset']:.2f}x the preset; simulator "
-                     f"{run['sim_share']:.0%} of each env-step; others' CPU {_fmt(run)})")
+                _log(
+                    f"  {run['env_steps_per_s']:.0f} env-steps/s ({run['vs_preset']:.2f}x the preset; simulator "
+                    f"{run['sim_share']:.0%} of each env-step; others' CPU {_fmt(run)})"
+                )
             if not args.no_sb3:
                 _log(f"threads={threads}: SB3 PPO, {args.iterations} iterations ...")
                 sb3_cfg = dataclasses.replace(cfg, log_dir=f"{tmp}/sb3_{key}")
@@ -196,8 +229,10 @@ def main(argv: list[str] | None = None) -> int:
                 entry["sb3"]["sim_share"] = sb3_rate / entry["sim_env_steps_per_s"]
                 entry["sb3"]["learner_share"] = 1.0 - entry["sb3"]["sim_share"]
                 entry["ratio_vs_sb3"] = rate / sb3_rate
-                _log(f"  {sb3_rate:.0f} env-steps/s (collection {entry['sb3']['collect_share']:.0%}; others' CPU {_fmt(entry['sb3'])}); "
-                     f"TorchRL / SB3 = {entry['ratio_vs_sb3']:.2f}")
+                _log(
+                    f"  {sb3_rate:.0f} env-steps/s (collection {entry['sb3']['collect_share']:.0%}; others' CPU {_fmt(entry['sb3'])}); "
+                    f"TorchRL / SB3 = {entry['ratio_vs_sb3']:.2f}"
+                )
             results["runs"][key] = entry
     best = max(results["runs"].values(), key=lambda e: e["torchrl"]["env_steps_per_s"])
     results["best_env_steps_per_s"] = best["torchrl"]["env_steps_per_s"]
@@ -206,9 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     results["goal"] = {"env_steps_per_s_2_cores": 2500, "sim_share": 0.5, "ratio_vs_sb3": 2.0}
     if "t2" in results["runs"]:
         t2 = results["runs"]["t2"]
-        results["goal_met"] = {"env_steps_per_s_2_cores": bool(t2["torchrl"]["env_steps_per_s"] >= 2500),
-                               "sim_share": bool(t2["torchrl"]["sim_share"] >= 0.5),
-                               "ratio_vs_sb3": bool(t2["ratio_vs_sb3"] >= 2.0) if "sb3" in t2 else None}
+        results["goal_met"] = {
+            "env_steps_per_s_2_cores": bool(t2["torchrl"]["env_steps_per_s"] >= 2500),
+            "sim_share": bool(t2["torchrl"]["sim_share"] >= 0.5),
+            "ratio_vs_sb3": bool(t2["ratio_vs_sb3"] >= 2.0) if "sb3" in t2 else None,
+        }
     results["machine"] = machine_record(start, snapshot())
     for key, e in results["runs"].items():
         line = f"{key}: torchrl {e['torchrl']['env_steps_per_s']:.0f} env-steps/s"

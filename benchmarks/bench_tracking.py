@@ -184,8 +184,10 @@ def load_subset_clips(subset: Subset) -> list:
         if not Path(subset.motions).exists():
             raise FileNotFoundError(f"--motions {subset.motions}: no such dataset spec")
         if paths.data_root() is None:
-            raise ValueError(f"--motions {subset.motions} --subset {subset.name}: the spec's clips need the shared data "
-                             "(set TELEOPIT_DATA); for the built-in synthetic clips pass --motions builtin")
+            raise ValueError(
+                f"--motions {subset.motions} --subset {subset.name}: the spec's clips need the shared data "
+                "(set TELEOPIT_DATA); for the built-in synthetic clips pass --motions builtin"
+            )
     return load_motions(subset.motions, split=subset.name)
 
 
@@ -207,8 +209,14 @@ def env_cfg(cfg: BenchCfg, contract=None):
 
     contract = contract or paper_contract()
     check_setup(contract, "teleopit bench tracking (windows judged at 50 Hz)", control_dt=BENCH_CONTROL_DT)
-    return cfg_from_contract(contract, eval=True, episode_length_s=cfg.horizon_s, nthread=cfg.nthread, model=cfg.model,
-                             **{"terminations.anchor_ori": 1e9})
+    return cfg_from_contract(
+        contract,
+        eval=True,
+        episode_length_s=cfg.horizon_s,
+        nthread=cfg.nthread,
+        model=cfg.model,
+        **{"terminations.anchor_ori": 1e9},
+    )
 
 
 def make_env(clips: list, num_envs: int, cfg: BenchCfg, contract=None):
@@ -227,8 +235,9 @@ def _judges(core) -> dict[str, object]:
     return {m: dataclasses.replace(base, orientation_mode=m) for m in ORIENTATION_MODES}
 
 
-def rollout(env, wins: list, controller: Controller, cfg: BenchCfg, label: str = "", video: list | None = None
-            ) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray]]:
+def rollout(
+    env, wins: list, controller: Controller, cfg: BenchCfg, label: str = "", video: list | None = None
+) -> tuple[dict[str, np.ndarray], np.ndarray, dict[str, np.ndarray]]:
     """Run all windows in one batch for ``cfg.horizon_steps`` steps (fewer once all have terminated).
 
     Returns:
@@ -283,12 +292,19 @@ def _progress(n: int, steps: int, label: str, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=n * steps, unit="window", unit_scale=1.0 / steps, desc=label, file=sys.stderr,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} windows [{elapsed}<{remaining}]")
+    return tqdm(
+        total=n * steps,
+        unit="window",
+        unit_scale=1.0 / steps,
+        desc=label,
+        file=sys.stderr,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.0f} windows [{elapsed}<{remaining}]",
+    )
 
 
-def evaluate(name: str, controller: Controller, env, wins: list, subset: str, clip_names: list[str], cfg: BenchCfg
-             ) -> list[WindowResult]:
+def evaluate(
+    name: str, controller: Controller, env, wins: list, subset: str, clip_names: list[str], cfg: BenchCfg
+) -> list[WindowResult]:
     """One policy on one subset's windows: a :class:`WindowResult` per window."""
     from teleopit_envs.tracking.terminations import CAUSES
 
@@ -299,9 +315,18 @@ def evaluate(name: str, controller: Controller, env, wins: list, subset: str, cl
     out = []
     for i, w in enumerate(wins):
         code = int(cause[i]) if cause[i] else 4  # never terminated: reached the time limit
-        out.append(WindowResult(name, subset, clip_names[w.clip_index], float(w.start_s),
-                                {m: int(survived[m][i]) for m in ORIENTATION_MODES}, CAUSES[code],
-                                {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in means.items()}, cfg.model))
+        out.append(
+            WindowResult(
+                name,
+                subset,
+                clip_names[w.clip_index],
+                float(w.start_s),
+                {m: int(survived[m][i]) for m in ORIENTATION_MODES},
+                CAUSES[code],
+                {k: (None if np.isnan(v[i]) else float(v[i])) for k, v in means.items()},
+                cfg.model,
+            )
+        )
     return out
 
 
@@ -318,7 +343,7 @@ def _render_frames(env, cfg: BenchCfg) -> list[np.ndarray]:
     frames = []
     lib = core.library
     for i in range(min(cfg.video_windows, core.num_envs)):
-        g = lib.global_index(core.clip[i:i + 1], core.frame[i:i + 1])[0]
+        g = lib.global_index(core.clip[i : i + 1], core.frame[i : i + 1])[0]
         ghost = np.zeros(renderer.ghost_model.nq)
         ghost[:3], ghost[3:7], ghost[7:] = lib.root_pos[g], lib.root_quat[g], lib.joint_pos[g]
         frames.append(renderer.render(core.batch.get_data(i), ghost))
@@ -354,10 +379,14 @@ def summarize(results: list[WindowResult], horizon_steps: int) -> dict:
     for r in results:
         causes[r.cause] = causes.get(r.cause, 0) + 1
     return {
-        "windows": n, "successes": len(ok), "sr": by_mode["tilt"]["sr"], "sr_ci95": by_mode["tilt"]["sr_ci95"],
+        "windows": n,
+        "successes": len(ok),
+        "sr": by_mode["tilt"]["sr"],
+        "sr_ci95": by_mode["tilt"]["sr_ci95"],
         "survival": mt.survival(np.array([r.survived["tilt"] for r in results]), horizon_steps),
         **{k: mt.mean_or_none(np.array([np.nan if r.metrics[k] is None else r.metrics[k] for r in ok])) for k in mt.METRICS},
-        "sr_by_orientation_reading": by_mode, "termination_causes": causes,
+        "sr_by_orientation_reading": by_mode,
+        "termination_causes": causes,
     }
 
 
@@ -368,15 +397,38 @@ def _ci(k: int, n: int) -> list[float] | None:
 
 # ----------------------------------------------------------------------------- outputs
 def write_csv(path: Path, results: list[WindowResult], horizon_steps: int) -> None:
-    cols = ["policy", "model", "subset", "clip", "start_s", "survived_steps", "success", "termination_cause", *mt.METRICS,
-            "survived_steps_geodesic", "survived_steps_gravity_z"]
+    cols = [
+        "policy",
+        "model",
+        "subset",
+        "clip",
+        "start_s",
+        "survived_steps",
+        "success",
+        "termination_cause",
+        *mt.METRICS,
+        "survived_steps_geodesic",
+        "survived_steps_gravity_z",
+    ]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for r in results:
-            w.writerow([r.policy, r.model, r.subset, r.clip, f"{r.start_s:g}", r.survived["tilt"], int(r.success(horizon_steps)),
-                        r.cause, *("" if r.metrics[k] is None else f"{r.metrics[k]:.6f}" for k in mt.METRICS),
-                        r.survived["geodesic"], r.survived["gravity_z"]])
+            w.writerow(
+                [
+                    r.policy,
+                    r.model,
+                    r.subset,
+                    r.clip,
+                    f"{r.start_s:g}",
+                    r.survived["tilt"],
+                    int(r.success(horizon_steps)),
+                    r.cause,
+                    *("" if r.metrics[k] is None else f"{r.metrics[k]:.6f}" for k in mt.METRICS),
+                    r.survived["geodesic"],
+                    r.survived["gravity_z"],
+                ]
+            )
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -413,8 +465,12 @@ def published_subset(name: str) -> str | None:
     return None
 
 
-def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "our LAFAN1 / PICO clips unless stated",
-                   published: dict | None = None, data_names: dict[str, str] | None = None) -> str:
+def table_markdown(
+    subsets: dict[str, dict[str, dict]],
+    data_note: str = "our LAFAN1 / PICO clips unless stated",
+    published: dict | None = None,
+    data_names: dict[str, str] | None = None,
+) -> str:
     """The paper's layout: subsets side by side (SR, MPJPE, root pos / ori / vel, survival), published rows
     (``paper_tables.json``, on the authors' data) quoted first, ours labelled "measured here" with the data named."""
     names = list(subsets)
@@ -423,8 +479,14 @@ def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "our LA
     for s in names:
         n = next(iter(subsets[s].values()))["windows"] if subsets[s] else 0
         small = " (too small to compare)" if n < MIN_WINDOWS_TO_COMPARE else ""
-        head += [f"{s} SR [95% CI] (n={n}){small}", f"{s} MPJPE (m)", f"{s} root pos (m)", f"{s} root ori (rad)",
-                 f"{s} root vel (m/s)", f"{s} survival"]
+        head += [
+            f"{s} SR [95% CI] (n={n}){small}",
+            f"{s} MPJPE (m)",
+            f"{s} root pos (m)",
+            f"{s} root ori (rad)",
+            f"{s} root vel (m/s)",
+            f"{s} survival",
+        ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for p in PUBLISHED:
         row = [f"{p} (published, on the authors' data)"]
@@ -441,21 +503,43 @@ def table_markdown(subsets: dict[str, dict[str, dict]], data_note: str = "our LA
         row = [f"{pol} (measured here)"]
         for s in names:
             e = subsets[s].get(pol)
-            row += ["-"] * 6 if e is None else [_sr_cell(e), _fmt(e["mpjpe_m"], 4), _fmt(e["root_pos_m"], 4),
-                                                 _fmt(e["root_ori_rad"], 4), _fmt(e["root_vel_mps"], 4), _fmt(e["survival"])]
+            row += (
+                ["-"] * 6
+                if e is None
+                else [
+                    _sr_cell(e),
+                    _fmt(e["mpjpe_m"], 4),
+                    _fmt(e["root_pos_m"], 4),
+                    _fmt(e["root_ori_rad"], 4),
+                    _fmt(e["root_vel_mps"], 4),
+                    _fmt(e["survival"]),
+                ]
+            )
         lines.append("| " + " | ".join(row) + " |")
     if published is None:
-        note = (f"Published rows: the authors' numbers on their data (their mocap subset is BONES-SEED; {data_note}); "
-                f"{NOT_AVAILABLE} here ({PAPER_TABLES} not under the data root), so those cells are left empty of numbers.")
+        note = (
+            f"Published rows: the authors' numbers on their data (their mocap subset is BONES-SEED; {data_note}); "
+            f"{NOT_AVAILABLE} here ({PAPER_TABLES} not under the data root), so those cells are left empty of numbers."
+        )
     else:
-        note = (f"Published rows: quoted from {PAPER_TABLES} (published, on the authors' data: {published['windows'].get('mocap')} "
-                f"BONES-SEED mocap windows, {published['windows'].get('pico')} PICO windows; their simulator, Teleopit's "
-                f"termination rules); a subset of ours is set beside the published subset its name starts with. "
-                f"Measured here: {data_note}. Errors over successful windows only, as in the paper.")
-    data_lines = [f"- {s}: {data_names[s]}" + (f" (split {s})" if str(data_names[s]).endswith(".toml") else "")
-                  for s in names if s in data_names]
-    out = ["# Tracking benchmark", "", note,
-           f"Subsets with fewer than {MIN_WINDOWS_TO_COMPARE} windows are marked as too small to compare.", ""]
+        note = (
+            f"Published rows: quoted from {PAPER_TABLES} (published, on the authors' data: {published['windows'].get('mocap')} "
+            f"BONES-SEED mocap windows, {published['windows'].get('pico')} PICO windows; their simulator, Teleopit's "
+            f"termination rules); a subset of ours is set beside the published subset its name starts with. "
+            f"Measured here: {data_note}. Errors over successful windows only, as in the paper."
+        )
+    data_lines = [
+        f"- {s}: {data_names[s]}" + (f" (split {s})" if str(data_names[s]).endswith(".toml") else "")
+        for s in names
+        if s in data_names
+    ]
+    out = [
+        "# Tracking benchmark",
+        "",
+        note,
+        f"Subsets with fewer than {MIN_WINDOWS_TO_COMPARE} windows are marked as too small to compare.",
+        "",
+    ]
     if data_lines:
         out += ["Data measured here:", "", *data_lines, ""]
     out += lines
@@ -530,13 +614,15 @@ def policy_name(path: str) -> str:
     return Path(path).stem
 
 
-def run_benchmark(policies: list[str], subsets: list[Subset], cfg: BenchCfg, baselines: tuple[str, ...] = BASELINES
-                  ) -> tuple[dict, list[WindowResult]]:
+def run_benchmark(
+    policies: list[str], subsets: list[Subset], cfg: BenchCfg, baselines: tuple[str, ...] = BASELINES
+) -> tuple[dict, list[WindowResult]]:
     """Every policy and baseline on every subset. Returns ({subset: {policy: summary}}, per-window results)."""
     names = [policy_name(p) for p in policies]
     _check_names(names)
-    controllers = [(n, *load_controller(p)) for n, p in zip(names, policies)] + [(b, baseline_controller(b), None)
-                                                                                 for b in baselines]
+    controllers = [(n, *load_controller(p)) for n, p in zip(names, policies)] + [
+        (b, baseline_controller(b), None) for b in baselines
+    ]
     for _, _, contract in controllers:
         env_cfg(cfg, contract)  # refuse a contract mismatch before any rollout
     table: dict[str, dict[str, dict]] = {}
@@ -574,19 +660,39 @@ def _check_names(names: list[str]) -> None:
 
 
 def _print_line(subset: str, name: str, e: dict) -> None:
-    print(f"{subset:>10} {name:>16}: SR {_sr_cell(e)} (n={e['windows']})  survival {_fmt(e['survival'])}  "
-          f"MPJPE {_fmt(e['mpjpe_m'], 4)} m  root {_fmt(e['root_pos_m'], 3)} m / {_fmt(e['root_ori_rad'], 3)} rad / "
-          f"{_fmt(e['root_vel_mps'], 3)} m/s", flush=True)
+    print(
+        f"{subset:>10} {name:>16}: SR {_sr_cell(e)} (n={e['windows']})  survival {_fmt(e['survival'])}  "
+        f"MPJPE {_fmt(e['mpjpe_m'], 4)} m  root {_fmt(e['root_pos_m'], 3)} m / {_fmt(e['root_ori_rad'], 3)} rad / "
+        f"{_fmt(e['root_vel_mps'], 3)} m/s",
+        flush=True,
+    )
 
 
-def write_outputs(out: Path, table: dict, rows: list[WindowResult], cfg: BenchCfg, machine: dict, extra: dict | None = None,
-                  sim2sim: dict | None = None) -> None:
+def write_outputs(
+    out: Path,
+    table: dict,
+    rows: list[WindowResult],
+    cfg: BenchCfg,
+    machine: dict,
+    extra: dict | None = None,
+    sim2sim: dict | None = None,
+) -> None:
     """``sim2sim``: ``{"with_hands": table, "gap": model_gap(...)}`` from ``--model with-hands`` (else empty)."""
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"subsets": table, **(sim2sim or {}), "machine": machine,
-           "config": {"horizon_s": cfg.horizon_s, "stride_s": cfg.stride_s, "control_hz": 50, "max_windows": cfg.max_windows,
-                      "default_orientation_reading": "tilt", "models": ["default", "with-hands"] if sim2sim else ["default"],
-                      **(extra or {})}}
+    doc = {
+        "subsets": table,
+        **(sim2sim or {}),
+        "machine": machine,
+        "config": {
+            "horizon_s": cfg.horizon_s,
+            "stride_s": cfg.stride_s,
+            "control_hz": 50,
+            "max_windows": cfg.max_windows,
+            "default_orientation_reading": "tilt",
+            "models": ["default", "with-hands"] if sim2sim else ["default"],
+            **(extra or {}),
+        },
+    }
     (out / "results.json").write_text(json.dumps(doc, indent=2))
     write_csv(out / "windows.csv", rows, cfg.horizon_steps)
     md = table_markdown(table, published=load_published(), data_names=(extra or {}).get("subsets"))
@@ -614,15 +720,24 @@ def model_gap(default: dict, with_hands: dict) -> dict:
 
 def gap_markdown(default: dict, with_hands: dict, gap: dict) -> list[str]:
     """The sim-to-sim section: each metric on the training G1, on the teleop G1, and the gap."""
-    lines = ["## Sim-to-sim: the training G1 vs the teleop G1 (hands + neck mount)", "",
-             "Same windows, same policies; gap = with-hands minus default.", "",
-             ("| subset | method | SR default | SR with-hands | SR gap | survival default | survival with-hands | survival gap "
-              "| MPJPE gap (m) |"), "|" + "---|" * 9]
+    lines = [
+        "## Sim-to-sim: the training G1 vs the teleop G1 (hands + neck mount)",
+        "",
+        "Same windows, same policies; gap = with-hands minus default.",
+        "",
+        (
+            "| subset | method | SR default | SR with-hands | SR gap | survival default | survival with-hands | survival gap "
+            "| MPJPE gap (m) |"
+        ),
+        "|" + "---|" * 9,
+    ]
     for subset, entries in gap.items():
         for pol, g in entries.items():
             d, h = default[subset][pol], with_hands[subset][pol]
-            lines.append(f"| {subset} | {pol} | {_fmt(d['sr'])} | {_fmt(h['sr'])} | {_fmt(g['sr'])} | {_fmt(d['survival'])} | "
-                         f"{_fmt(h['survival'])} | {_fmt(g['survival'])} | {_fmt(g['mpjpe_m'], 4)} |")
+            lines.append(
+                f"| {subset} | {pol} | {_fmt(d['sr'])} | {_fmt(h['sr'])} | {_fmt(g['sr'])} | {_fmt(d['survival'])} | "
+                f"{_fmt(h['survival'])} | {_fmt(g['survival'])} | {_fmt(g['mpjpe_m'], 4)} |"
+            )
     return lines
 
 
@@ -660,28 +775,48 @@ def parse_subsets(motions: list[str] | None, names: list[str] | None) -> list[Su
 
 def build_parser(prog: str = "teleopit bench tracking") -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=prog, description=__doc__.splitlines()[0])
-    p.add_argument("--policy", action="append", default=[],
-                   help="exported policy (.pt / .pt2), a TWIST2 ONNX, or 'twist2' / 'twist2-xml'; repeat for several")
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        help="exported policy (.pt / .pt2), a TWIST2 ONNX, or 'twist2' / 'twist2-xml'; repeat for several",
+    )
     p.add_argument("--motions", action="append", help="clip folder, motion file, dataset-spec TOML or 'builtin'; repeat")
     p.add_argument("--subset", action="append", help="subset name (a spec's split), paired with --motions by order")
     p.add_argument("--out", type=Path, default=Path("runs/bench_tracking"))
     p.add_argument("--stride", type=float, default=10.0, help="seconds between window starts (default 10: no overlap)")
     p.add_argument("--horizon", type=float, default=10.0, help="window length in seconds (default 10, the paper)")
     p.add_argument("--max-windows", type=int, default=None, help="first N windows per subset (smoke runs)")
-    p.add_argument("--model", choices=["default", "with-hands"], default="default",
-                   help="with-hands: also run every window on the teleop G1 (hands + neck mount) and report the gap")
+    p.add_argument(
+        "--model",
+        choices=["default", "with-hands"],
+        default="default",
+        help="with-hands: also run every window on the teleop G1 (hands + neck mount) and report the gap",
+    )
     p.add_argument("--video", type=str, default=None, metavar="DIR", help="render the first windows to MP4s in DIR")
     p.add_argument("--video-windows", type=int, default=2)
     p.add_argument("--threads", type=int, default=os.cpu_count() or 1)
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--combine", type=Path, default=None, metavar="DIR",
-                   help="write DIR/table.md from DIR/*/results.json (runs of one subset each) and exit")
+    p.add_argument(
+        "--combine",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="write DIR/table.md from DIR/*/results.json (runs of one subset each) and exit",
+    )
     return p
 
 
 def cfg_from_args(args: argparse.Namespace) -> BenchCfg:
-    return BenchCfg(horizon_s=args.horizon, stride_s=args.stride, max_windows=args.max_windows, nthread=args.threads,
-                    progress=not args.no_progress, video_dir=args.video, video_windows=args.video_windows)
+    return BenchCfg(
+        horizon_s=args.horizon,
+        stride_s=args.stride,
+        max_windows=args.max_windows,
+        nthread=args.threads,
+        progress=not args.no_progress,
+        video_dir=args.video,
+        video_windows=args.video_windows,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -705,8 +840,11 @@ def main(argv: list[str] | None = None) -> int:
                 raise FileNotFoundError(f"--policy {p}: no such file")
         start = snapshot()
         if start["others_cpu_cores"] and start["others_cpu_cores"] > 0.3:
-            print(f"warning: other processes use {start['others_cpu_cores']:.1f} cores: the machine is contended "
-                  "(numbers are deterministic, timings are not)", file=sys.stderr)
+            print(
+                f"warning: other processes use {start['others_cpu_cores']:.1f} cores: the machine is contended "
+                "(numbers are deterministic, timings are not)",
+                file=sys.stderr,
+            )
         table, rows = run_benchmark(args.policy, subsets, cfg)
         sim2sim = {}
         if args.model == "with-hands":

@@ -33,8 +33,18 @@ from pathlib import Path
 import numpy as np
 
 #: Distributions the lent machine lacks (its image: PyTorch, NumPy, SciPy, ...; device/KINDS.md).
-WHEELS = ("mujoco", "mujoco-core", "mujoco-menagerie", "gymnasium", "farama-notifications", "torchrl", "tensordict",
-          "pyvers", "hoptorch", "PyOpenGL")
+WHEELS = (
+    "mujoco",
+    "mujoco-core",
+    "mujoco-menagerie",
+    "gymnasium",
+    "farama-notifications",
+    "torchrl",
+    "tensordict",
+    "pyvers",
+    "hoptorch",
+    "PyOpenGL",
+)
 TRANSFER_LIMIT = 64 * 2**20  # the working tree that travels, carried paths included
 PLATFORMS = ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64")
 
@@ -68,8 +78,23 @@ def pack_wheels(out: Path, names: tuple[str, ...] = WHEELS) -> list[str]:
     dest = out / "wheels"
     dest.mkdir(parents=True, exist_ok=True)
     pins = [f"{n}=={metadata.version(n)}" for n in names]
-    cmd = [sys.executable, "-m", "pip", "download", "-q", "--no-deps", "--only-binary=:all:", "--python-version", "3.12",
-           "--implementation", "cp", *[a for p in PLATFORMS for a in ("--platform", p)], "-d", str(dest), *pins]
+    cmd = [
+        sys.executable,
+        "-m",
+        "pip",
+        "download",
+        "-q",
+        "--no-deps",
+        "--only-binary=:all:",
+        "--python-version",
+        "3.12",
+        "--implementation",
+        "cp",
+        *[a for p in PLATFORMS for a in ("--platform", p)],
+        "-d",
+        str(dest),
+        *pins,
+    ]
     subprocess.run(cmd, check=True)
     return pins
 
@@ -80,8 +105,11 @@ def tree_bytes(root: Path) -> int:
 
 def repo_transfer_bytes(repo: Path) -> int:
     """What the device call sends besides the carried folder: tracked and untracked-not-ignored files."""
-    files = subprocess.run(["git", "-C", str(repo), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
-                           capture_output=True).stdout.decode().split("\0")
+    files = (
+        subprocess.run(["git", "-C", str(repo), "ls-files", "-co", "--exclude-standard", "-z"], check=True, capture_output=True)
+        .stdout.decode()
+        .split("\0")
+    )
     return sum((repo / f).stat().st_size for f in files if f and (repo / f).is_file())
 
 
@@ -120,12 +148,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     rest = total - wheels_b
     if max(wheels_b + (total - manifest["burst_bytes"]), rest) > TRANSFER_LIMIT:
-        print(f"teleopit burst pack: {mib(total)} would travel, and even split in two calls one is over the "
-              f"{mib(TRANSFER_LIMIT)} limit", file=sys.stderr)
+        print(
+            f"teleopit burst pack: {mib(total)} would travel, and even split in two calls one is over the "
+            f"{mib(TRANSFER_LIMIT)} limit",
+            file=sys.stderr,
+        )
         return 1
-    print(f"{mib(total)} is over {mib(TRANSFER_LIMIT)} for one call; two calls on the same warm machine: "
-          f"carry {args.out}/wheels: bash benchmarks/gpu_burst.sh install; then carry {args.out}/data and "
-          f"{args.out}/checkpoint.pt: bash benchmarks/gpu_burst.sh MINUTES", file=sys.stderr)
+    print(
+        f"{mib(total)} is over {mib(TRANSFER_LIMIT)} for one call; two calls on the same warm machine: "
+        f"carry {args.out}/wheels: bash benchmarks/gpu_burst.sh install; then carry {args.out}/data and "
+        f"{args.out}/checkpoint.pt: bash benchmarks/gpu_burst.sh MINUTES",
+        file=sys.stderr,
+    )
     return 0
 
 

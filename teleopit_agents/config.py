@@ -79,10 +79,18 @@ def preset(name: str) -> TrainCfg:
     if name == "cpu":
         return TrainCfg()
     if name == "paper":
-        return TrainCfg(preset="paper", num_envs=4096,
-                        network=NetworkCfg(actor_hidden=(2048, 1024, 512, 256, 128), critic_hidden=(2048, 1024, 512, 256, 128),
-                                           conv_channels=(256, 128, 64), init_std=1.0),
-                        reward_clip_min=None, total_env_steps=7_864_320_000)
+        return TrainCfg(
+            preset="paper",
+            num_envs=4096,
+            network=NetworkCfg(
+                actor_hidden=(2048, 1024, 512, 256, 128),
+                critic_hidden=(2048, 1024, 512, 256, 128),
+                conv_channels=(256, 128, 64),
+                init_std=1.0,
+            ),
+            reward_clip_min=None,
+            total_env_steps=7_864_320_000,
+        )
     raise ValueError(f"unknown preset {name!r}; presets: cpu, paper")
 
 

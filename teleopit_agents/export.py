@@ -50,9 +50,18 @@ def actor_from_checkpoint(path: str | Path) -> tuple[GaussianActor, dict]:
     actor.eval()
     from teleopit_envs.robots.g1_model import xml_sha256
 
-    meta = {"env_id": cfg.env_id, "g1_xml_sha256": ck.get("g1_xml_sha256") or xml_sha256(), "preset": cfg.preset, "env_steps": ck["env_steps"], "iteration": ck["iteration"],
-            "train_wall_s": ck.get("wall_s"), "train_cores": cfg.env_threads, "num_envs": cfg.num_envs,
-            "use_history": cfg.use_history, "signature": "(obs (B,167), obs_history (B,10,167)) -> actions (B,29)"}
+    meta = {
+        "env_id": cfg.env_id,
+        "g1_xml_sha256": ck.get("g1_xml_sha256") or xml_sha256(),
+        "preset": cfg.preset,
+        "env_steps": ck["env_steps"],
+        "iteration": ck["iteration"],
+        "train_wall_s": ck.get("wall_s"),
+        "train_cores": cfg.env_threads,
+        "num_envs": cfg.num_envs,
+        "use_history": cfg.use_history,
+        "signature": "(obs (B,167), obs_history (B,10,167)) -> actions (B,29)",
+    }
     meta["contract"] = export_contract(meta["g1_xml_sha256"]).to_dict()
     return actor, meta
 
@@ -70,7 +79,9 @@ def example_inputs(batch: int = 2) -> tuple[torch.Tensor, torch.Tensor]:
     return torch.randn(batch, POLICY_DIM, generator=g), torch.randn(batch, HISTORY, POLICY_DIM, generator=g)
 
 
-def export(ckpt: str | Path, out: str | Path, formats: tuple[str, ...] = ("torchscript", "torch_export", "onnx")) -> dict[str, Path]:
+def export(
+    ckpt: str | Path, out: str | Path, formats: tuple[str, ...] = ("torchscript", "torch_export", "onnx")
+) -> dict[str, Path]:
     """Write the requested formats next to ``out`` (``.pt``, ``.pt2``, ``.onnx``) plus ``.json`` metadata."""
     actor, meta = actor_from_checkpoint(ckpt)
     out = Path(out)
@@ -98,8 +109,15 @@ def export(ckpt: str | Path, out: str | Path, formats: tuple[str, ...] = ("torch
             print("onnx/onnxscript not installed: skipping the ONNX export (pip install -e '.[export]')")
         else:
             path = out.with_suffix(".onnx")
-            torch.onnx.export(module, inputs, str(path), input_names=["obs", "obs_history"], output_names=["actions"],
-                              opset_version=18, dynamic_axes={"obs": {0: "batch"}, "obs_history": {0: "batch"}, "actions": {0: "batch"}})
+            torch.onnx.export(
+                module,
+                inputs,
+                str(path),
+                input_names=["obs", "obs_history"],
+                output_names=["actions"],
+                opset_version=18,
+                dynamic_axes={"obs": {0: "batch"}, "obs_history": {0: "batch"}, "actions": {0: "batch"}},
+            )
             written["onnx"] = path
     meta_path = out.with_suffix(".json")
     meta_path.write_text(json.dumps(meta, indent=2))
@@ -111,8 +129,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="teleopit export", description=__doc__.splitlines()[0])
     parser.add_argument("checkpoint", type=Path)
     parser.add_argument("--out", type=Path, required=True, help="output path; suffixes .pt/.pt2/.onnx are added per format")
-    parser.add_argument("--formats", nargs="+", default=["torchscript", "torch_export", "onnx"],
-                        choices=["torchscript", "torch_export", "onnx"])
+    parser.add_argument(
+        "--formats", nargs="+", default=["torchscript", "torch_export", "onnx"], choices=["torchscript", "torch_export", "onnx"]
+    )
     args = parser.parse_args(argv)
     for fmt, path in export(args.checkpoint, args.out, tuple(args.formats)).items():
         print(f"{fmt}: {path}")

@@ -28,8 +28,12 @@ from teleopit_envs.tracking.mirror import (
     mirror_policy_obs,
 )
 
-_MIRRORS = {"policy": mirror_policy_obs, "policy_history": mirror_policy_history, "critic": mirror_critic_obs,
-            "critic_history": mirror_critic_history}
+_MIRRORS = {
+    "policy": mirror_policy_obs,
+    "policy_history": mirror_policy_history,
+    "critic": mirror_critic_obs,
+    "critic_history": mirror_critic_history,
+}
 
 
 @torch.no_grad()
@@ -41,7 +45,7 @@ def mirrored_twin(flat, actor, critic, actor_keys: list[str], critic_keys: list[
     twin.set(tk.action, mirror_action(flat.get(tk.action)))
     locs, scales, values = [], [], []
     for i in range(0, twin.shape[0], chunk):
-        part = twin[i:i + chunk]
+        part = twin[i : i + chunk]
         loc, scale = actor(*[part.get(k) for k in actor_keys])
         locs.append(loc)
         scales.append(scale)

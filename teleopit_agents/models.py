@@ -114,8 +114,15 @@ class TemporalMLP(nn.Module):
 class GaussianActor(nn.Module):
     """Mean from a :class:`TemporalMLP`; state-independent std = exp(log_std), initialised to ``init_std``."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int], channels: Sequence[int],
-                 use_history: bool = True, init_std: float = 1.0):
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int],
+        channels: Sequence[int],
+        use_history: bool = True,
+        init_std: float = 1.0,
+    ):
         super().__init__()
         self.body = TemporalMLP(obs_dim, act_dim, hidden, channels, use_history)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(torch.log(torch.tensor(init_std)))))

@@ -8,8 +8,14 @@ from pathlib import Path
 import numpy as np
 
 
-def rollout(policy_path: str | Path, clip_path: str | Path | None, seconds: float = 10.0, start_s: float = 0.0,
-            video: Path | None = None, fps_video: int = 25) -> dict:
+def rollout(
+    policy_path: str | Path,
+    clip_path: str | Path | None,
+    seconds: float = 10.0,
+    start_s: float = 0.0,
+    video: Path | None = None,
+    fps_video: int = 25,
+) -> dict:
     """Run the exported policy in eval mode from the reference state at ``start_s``; returns survival facts."""
     import gymnasium as gym
 

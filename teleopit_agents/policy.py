@@ -121,8 +121,9 @@ class OnnxTwist2Policy:
         inputs = self.session.get_inputs()
         if len(inputs) != 1 or inputs[0].shape[-1] != contract.obs_dim:
             shapes = [(i.name, i.shape) for i in inputs]
-            raise ValueError(f"{path}: inputs {shapes} do not match the {contract.name} contract (one input of width "
-                             f"{contract.obs_dim})")
+            raise ValueError(
+                f"{path}: inputs {shapes} do not match the {contract.name} contract (one input of width {contract.obs_dim})"
+            )
         self.input_name = inputs[0].name
         self.path = str(path)
         self.contract = contract
@@ -166,6 +167,8 @@ def load_policy(spec: str | Path, threads: int = 1):
             raise PolicyFileError(f"{path}: not a readable ONNX model ({str(exc).splitlines()[0]})") from None
         if len(inputs) == 1 and inputs[0].shape[-1] == twist2.OBS_DIM:
             return OnnxTwist2Policy(path, twist2.contract_g1_mjlab(), threads)
-        raise ValueError(f"{path}: an ONNX with inputs {[(i.name, i.shape) for i in inputs]}; only TWIST2 trackers "
-                         f"(one input of width {twist2.OBS_DIM}) run from ONNX here; load our exports as .pt / .pt2")
+        raise ValueError(
+            f"{path}: an ONNX with inputs {[(i.name, i.shape) for i in inputs]}; only TWIST2 trackers "
+            f"(one input of width {twist2.OBS_DIM}) run from ONNX here; load our exports as .pt / .pt2"
+        )
     return TrackingPolicy.load(path)

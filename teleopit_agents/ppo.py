@@ -38,8 +38,15 @@ def make_vector_env(cfg: TrainCfg, num_envs: int | None = None):
     overrides = dict(cfg.env_overrides)
     if cfg.reward_clip_min is not None:
         overrides.setdefault("rewards__clip_min", cfg.reward_clip_min)
-    return gym.make_vec(cfg.env_id, num_envs=num_envs or cfg.num_envs, vectorization_mode="vector_entry_point",
-                        motions=cfg.motions, split=cfg.split, nthread=cfg.env_threads, **overrides)
+    return gym.make_vec(
+        cfg.env_id,
+        num_envs=num_envs or cfg.num_envs,
+        vectorization_mode="vector_entry_point",
+        motions=cfg.motions,
+        split=cfg.split,
+        nthread=cfg.env_threads,
+        **overrides,
+    )
 
 
 def make_env(cfg: TrainCfg) -> BatchedTrackingEnv:
@@ -73,8 +80,17 @@ def wrap_models(cfg: TrainCfg, actor: GaussianActor, critic: Critic):
 def make_loss(cfg: TrainCfg, policy, value) -> ClipPPOLoss:
     p = cfg.ppo
     # TorchRL's defaults differ from the paper (critic coefficient, smooth-L1): set everything explicitly.
-    return ClipPPOLoss(policy, value, clip_epsilon=p.clip, entropy_bonus=True, entropy_coeff=p.entropy_coef,
-                       critic_coeff=p.value_coef, loss_critic_type="l2", normalize_advantage=True, clip_value=p.clip)
+    return ClipPPOLoss(
+        policy,
+        value,
+        clip_epsilon=p.clip,
+        entropy_bonus=True,
+        entropy_coeff=p.entropy_coef,
+        critic_coeff=p.value_coef,
+        loss_critic_type="l2",
+        normalize_advantage=True,
+        clip_value=p.clip,
+    )
 
 
 def gaussian_kl(loc_old: torch.Tensor, scale_old: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor) -> torch.Tensor:
@@ -110,7 +126,7 @@ def compute_values(cfg: TrainCfg, critic: Critic, batch, chunk: int = 8192) -> N
 
     def values(td) -> torch.Tensor:
         flat = td.reshape(-1)
-        return torch.cat([critic(*[flat[i:i + chunk].get(k) for k in keys]) for i in range(0, flat.shape[0], chunk)])
+        return torch.cat([critic(*[flat[i : i + chunk].get(k) for k in keys]) for i in range(0, flat.shape[0], chunk)])
 
     n, t = batch.shape
     value = values(batch).reshape(n, t, 1)
@@ -176,19 +192,31 @@ class EpisodeStats:
             return {}
         r, length, timeout = zip(*self.finished)
         self.finished = []
-        return {"episode_return": float(np.mean(r)), "episode_length": float(np.mean(length)),
-                "timeout_share": float(np.mean(timeout)), "episodes": len(r)}
+        return {
+            "episode_return": float(np.mean(r)),
+            "episode_length": float(np.mean(length)),
+            "timeout_share": float(np.mean(timeout)),
+            "episodes": len(r),
+        }
 
 
 # ----------------------------------------------------------------------------- checkpoints
-def save_checkpoint(path: Path, cfg: TrainCfg, actor, critic, optim, step: int, iteration: int, lr: float, env=None,
-                    wall_s: float = 0.0) -> None:
+def save_checkpoint(
+    path: Path, cfg: TrainCfg, actor, critic, optim, step: int, iteration: int, lr: float, env=None, wall_s: float = 0.0
+) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {
-        "cfg": dataclasses.asdict(cfg), "actor": actor.state_dict(), "critic": critic.state_dict(),
-        "optim": optim.state_dict(), "env_steps": step, "iteration": iteration, "lr": lr, "wall_s": wall_s,
+        "cfg": dataclasses.asdict(cfg),
+        "actor": actor.state_dict(),
+        "critic": critic.state_dict(),
+        "optim": optim.state_dict(),
+        "env_steps": step,
+        "iteration": iteration,
+        "lr": lr,
+        "wall_s": wall_s,
         "rng": {"torch": torch.get_rng_state(), "numpy": np.random.get_state()},
-        "g1_xml_sha256": _xml_sha256(), "obs_layout": observation_layout(cfg.env_id),
+        "g1_xml_sha256": _xml_sha256(),
+        "obs_layout": observation_layout(cfg.env_id),
     }
     core = getattr(env.vec.unwrapped, "core", None) if env is not None else None
     if core is not None:
@@ -225,8 +253,13 @@ def cfg_from_dict(d: dict) -> TrainCfg:
 
 
 # ----------------------------------------------------------------------------- the loop
-def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None = None, progress: bool = True,
-          max_wall_s: float | None = None) -> dict:
+def train(
+    cfg: TrainCfg,
+    resume: Path | None = None,
+    max_iterations: int | None = None,
+    progress: bool = True,
+    max_wall_s: float | None = None,
+) -> dict:
     """Train; returns the last iteration's log row. Checkpoints go to ``cfg.log_dir/checkpoint.pt``.
 
     ``max_wall_s``: stop at the last iteration boundary that the mean iteration time so far says ends before
@@ -281,8 +314,17 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
     stats = EpisodeStats(n)
     actor_out = LastOutput(actor)
     tk = loss_module.tensor_keys
-    mb_keys = [*policy_keys(cfg)[0], *policy_keys(cfg)[1], tk.action, tk.sample_log_prob, tk.advantage, tk.value_target,
-               tk.value, "loc", "scale"]
+    mb_keys = [
+        *policy_keys(cfg)[0],
+        *policy_keys(cfg)[1],
+        tk.action,
+        tk.sample_log_prob,
+        tk.advantage,
+        tk.value_target,
+        tk.value,
+        "loc",
+        "scale",
+    ]
     writer = _tensorboard(log_dir)
     csv_path = log_dir / "progress.csv"
     csv_file = open(csv_path, "a", newline="")  # noqa: SIM115 - open for the whole run, closed in the finally below
@@ -313,7 +355,7 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
             for _ in range(cfg.ppo.epochs):
                 perm = torch.randperm(flat.shape[0], device=flat.device)
                 for k in range(cfg.ppo.minibatches):
-                    mb = flat[perm[k * mb_size:(k + 1) * mb_size]]
+                    mb = flat[perm[k * mb_size : (k + 1) * mb_size]]
                     out = loss_module(mb)
                     # rsl_rl's order: the KL of this forward pass (the parameters before this step) against the
                     # collecting policy sets the learning rate of this step. The loss's own forward gives it.
@@ -338,15 +380,40 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
             step += frames_per_batch
             iteration += 1
             lo = np.mean(losses, axis=0)
-            row = {"iteration": iteration, "env_steps": step, "steps_per_s": frames_per_batch / (t_collect + t_update),
-                   "collect_share": t_collect / (t_collect + t_update), "reward_per_step": float(batch.get(("next", "reward")).mean()),
-                   "lr": lr, "kl": float(np.mean(kls)), "loss_policy": float(lo[0]), "loss_value": float(lo[1]), "loss_entropy": float(lo[2]),
-                   "action_std": float(actor.log_std.detach().exp().mean()), "wall_s": wall()}
+            row = {
+                "iteration": iteration,
+                "env_steps": step,
+                "steps_per_s": frames_per_batch / (t_collect + t_update),
+                "collect_share": t_collect / (t_collect + t_update),
+                "reward_per_step": float(batch.get(("next", "reward")).mean()),
+                "lr": lr,
+                "kl": float(np.mean(kls)),
+                "loss_policy": float(lo[0]),
+                "loss_value": float(lo[1]),
+                "loss_entropy": float(lo[2]),
+                "action_std": float(actor.log_std.detach().exp().mean()),
+                "wall_s": wall(),
+            }
             row.update(stats.pop())
             if csv_writer is None:
-                fields = ["iteration", "env_steps", "steps_per_s", "collect_share", "reward_per_step", "episode_return",
-                          "episode_length", "timeout_share", "episodes", "lr", "kl", "loss_policy", "loss_value",
-                          "loss_entropy", "action_std", "wall_s"]
+                fields = [
+                    "iteration",
+                    "env_steps",
+                    "steps_per_s",
+                    "collect_share",
+                    "reward_per_step",
+                    "episode_return",
+                    "episode_length",
+                    "timeout_share",
+                    "episodes",
+                    "lr",
+                    "kl",
+                    "loss_policy",
+                    "loss_value",
+                    "loss_entropy",
+                    "action_std",
+                    "wall_s",
+                ]
                 csv_writer = csv.DictWriter(csv_file, fieldnames=fields, extrasaction="ignore")
                 if csv_path.stat().st_size == 0:
                     csv_writer.writeheader()
@@ -358,14 +425,26 @@ def train(cfg: TrainCfg, resume: Path | None = None, max_iterations: int | None 
                         writer.add_scalar(k, v, step)
             if bar is not None:
                 bar.update(frames_per_batch)
-                bar.set_postfix({"sps": f"{row['steps_per_s']:.0f}", "ret": f"{row.get('episode_return', math.nan):.2f}",
-                                 "len": f"{row.get('episode_length', math.nan):.0f}", "timeout": f"{row.get('timeout_share', math.nan):.2f}"})
+                bar.set_postfix(
+                    {
+                        "sps": f"{row['steps_per_s']:.0f}",
+                        "ret": f"{row.get('episode_return', math.nan):.2f}",
+                        "len": f"{row.get('episode_length', math.nan):.0f}",
+                        "timeout": f"{row.get('timeout_share', math.nan):.2f}",
+                    }
+                )
             if iteration % cfg.checkpoint_every == 0:
                 save_checkpoint(ckpt, cfg, actor, critic, optim, step, iteration, lr, env, wall())
             elapsed = time.perf_counter() - t_call
-            out_of_time = max_wall_s is not None and elapsed + (time.perf_counter() - t_start) / max(iteration - it0, 1) > max_wall_s
-            if (max_iterations is not None and iteration >= max_iterations) or step >= cfg.total_env_steps or stop.requested \
-                    or out_of_time:
+            out_of_time = (
+                max_wall_s is not None and elapsed + (time.perf_counter() - t_start) / max(iteration - it0, 1) > max_wall_s
+            )
+            if (
+                (max_iterations is not None and iteration >= max_iterations)
+                or step >= cfg.total_env_steps
+                or stop.requested
+                or out_of_time
+            ):
                 break
             t_collect0 = time.perf_counter()
     except KeyboardInterrupt:

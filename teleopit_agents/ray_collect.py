@@ -21,8 +21,10 @@ from typing import Any
 
 from teleopit_agents.config import TrainCfg
 
-RAY_MISSING = ("--collector ray needs Ray, which is not installed: pip install 'ray>=2.9' "
-               "(the core package is enough; no dashboard or [default] extra is needed)")
+RAY_MISSING = (
+    "--collector ray needs Ray, which is not installed: pip install 'ray>=2.9' "
+    "(the core package is enough; no dashboard or [default] extra is needed)"
+)
 
 
 def _require_ray():
@@ -79,8 +81,15 @@ class RayBatchCollector:
         self.inner.shutdown(shutdown_ray=self.owns_ray)
 
 
-def make_ray_collector(cfg: TrainCfg, policy, frames_per_batch: int, total_frames: int, *,
-                       cpus_per_worker: int | None = None, ray_init_config: dict[str, Any] | None = None) -> RayBatchCollector:
+def make_ray_collector(
+    cfg: TrainCfg,
+    policy,
+    frames_per_batch: int,
+    total_frames: int,
+    *,
+    cpus_per_worker: int | None = None,
+    ray_init_config: dict[str, Any] | None = None,
+) -> RayBatchCollector:
     """TorchRL's Ray collector over ``cfg.num_workers`` workers, each one batched env of ``num_envs / num_workers``.
 
     Args:
@@ -110,9 +119,18 @@ def make_ray_collector(cfg: TrainCfg, policy, frames_per_batch: int, total_frame
     if cpus_per_worker is None:
         cpus_per_worker = max(1, int(ray.cluster_resources().get("CPU", 1)) // k)
     env_fns = [_EnvFn(cfg, n // k, i, cpus_per_worker) for i in range(k)]
-    inner = Collector(env_fns, policy, backend="ray", sync=True, frames_per_batch=frames_per_batch, total_frames=total_frames,
-                      backend_options={"remote_configs": {"num_cpus": cpus_per_worker, "num_gpus": 0},
-                                       "collector_kwargs": {"device": "cpu", "storing_device": "cpu"}})
+    inner = Collector(
+        env_fns,
+        policy,
+        backend="ray",
+        sync=True,
+        frames_per_batch=frames_per_batch,
+        total_frames=total_frames,
+        backend_options={
+            "remote_configs": {"num_cpus": cpus_per_worker, "num_gpus": 0},
+            "collector_kwargs": {"device": "cpu", "storing_device": "cpu"},
+        },
+    )
     inner.update_policy_weights_(policy)  # the workers start from the driver's current weights and normalisers
     return RayBatchCollector(inner, n, t, owns_ray)
 

@@ -32,8 +32,7 @@ def observation_layout(env_id: str) -> dict[str, int]:
     from teleopit_envs.tracking.config import G1TrackCfg
     from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
 
-    return {"policy": POLICY_DIM, "critic": CRITIC_DIM,
-            "history": 0 if "NoHistory" in env_id else G1TrackCfg().history_length}
+    return {"policy": POLICY_DIM, "critic": CRITIC_DIM, "history": 0 if "NoHistory" in env_id else G1TrackCfg().history_length}
 
 
 def _flat(d: dict, prefix: str = "") -> dict[str, Any]:
@@ -55,8 +54,7 @@ def config_changes(saved: dict, cfg: TrainCfg) -> list[tuple[str, Any, Any]]:
     new = _flat(dataclasses.asdict(cfg))
     old = {**_flat(dataclasses.asdict(TrainCfg())), **_flat(saved)}
     norm = lambda v: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, tuple) else v
-    return [(k, old.get(k), new[k]) for k in sorted(new)
-            if k not in IGNORED_FIELDS and norm(old.get(k)) != norm(new[k])]
+    return [(k, old.get(k), new[k]) for k in sorted(new) if k not in IGNORED_FIELDS and norm(old.get(k)) != norm(new[k])]
 
 
 def check_resume(checkpoint: dict, cfg: TrainCfg, xml_sha256: str | None, path: str = "checkpoint") -> list[tuple[str, Any, Any]]:
@@ -70,16 +68,20 @@ def check_resume(checkpoint: dict, cfg: TrainCfg, xml_sha256: str | None, path: 
     changes = config_changes(checkpoint["cfg"], cfg)
     for name, before, after in changes:
         if name.split(".")[0] in LOCKED_FIELDS:
-            raise ResumeRefused(f"{path}: cannot resume with {name} = {after!r}: the checkpoint's weights were trained "
-                                f"with {name} = {before!r} (network and env id are fixed for a run; start a new run instead)")
+            raise ResumeRefused(
+                f"{path}: cannot resume with {name} = {after!r}: the checkpoint's weights were trained "
+                f"with {name} = {before!r} (network and env id are fixed for a run; start a new run instead)"
+            )
     saved_layout = checkpoint.get("obs_layout", observation_layout(checkpoint["cfg"]["env_id"]))
     layout = observation_layout(cfg.env_id)
     if saved_layout != layout:
         raise ResumeRefused(f"{path}: observation layout {layout} differs from the checkpoint's {saved_layout}")
     saved_sha = checkpoint.get("g1_xml_sha256")
     if saved_sha and xml_sha256 and saved_sha != xml_sha256:
-        raise ResumeRefused(f"{path}: robot model g1_mjlab.xml SHA-256 {xml_sha256[:12]}... differs from the one this "
-                            f"checkpoint was trained on ({saved_sha[:12]}...)")
+        raise ResumeRefused(
+            f"{path}: robot model g1_mjlab.xml SHA-256 {xml_sha256[:12]}... differs from the one this "
+            f"checkpoint was trained on ({saved_sha[:12]}...)"
+        )
     return changes
 
 

@@ -36,17 +36,41 @@ class UnsafePolicyFileError(ValueError):
 
 #: Archive members (after the archive's one top folder) that ``torch.export.save`` writes for a tensor-only program.
 _PT2_MEMBERS = (
-    re.compile(r"archive_format"), re.compile(r"archive_version"), re.compile(r"byteorder"),
-    re.compile(r"\.data/version"), re.compile(r"\.data/serialization_id"),
-    re.compile(r"models/[A-Za-z0-9_]+\.json"), re.compile(r"data/sample_inputs/[A-Za-z0-9_]+\.pt"),
+    re.compile(r"archive_format"),
+    re.compile(r"archive_version"),
+    re.compile(r"byteorder"),
+    re.compile(r"\.data/version"),
+    re.compile(r"\.data/serialization_id"),
+    re.compile(r"models/[A-Za-z0-9_]+\.json"),
+    re.compile(r"data/sample_inputs/[A-Za-z0-9_]+\.pt"),
     re.compile(r"data/weights/(weight_\d+|[A-Za-z0-9_]+_weights_config\.json)"),
     re.compile(r"data/constants/(tensor_\d+|constant_\d+|[A-Za-z0-9_]+_constants_config\.json)"),
 )
 #: Names a symbolic-shape expression may use (sympy constructors and torch's integer shape functions).
-_SYMPY_NAMES = frozenset({
-    "Symbol", "Integer", "Add", "Mul", "Max", "Min", "FloorDiv", "Mod", "PythonMod", "CleanDiv", "CeilToInt",
-    "FloorToInt", "ModularIndexing", "Where", "positive", "integer", "nonnegative", "True", "False", "oo",
-})
+_SYMPY_NAMES = frozenset(
+    {
+        "Symbol",
+        "Integer",
+        "Add",
+        "Mul",
+        "Max",
+        "Min",
+        "FloorDiv",
+        "Mod",
+        "PythonMod",
+        "CleanDiv",
+        "CeilToInt",
+        "FloorToInt",
+        "ModularIndexing",
+        "Where",
+        "positive",
+        "integer",
+        "nonnegative",
+        "True",
+        "False",
+        "oo",
+    }
+)
 _EXPR_CHARS = re.compile(r"^[A-Za-z0-9_ +\-*/(),=.]*$")
 _SYMBOL_LITERAL = re.compile(r"'s\d+'|\"s\d+\"")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -92,12 +116,14 @@ def check_pt2_archive(path: str | Path) -> None:
             raise UnsafePolicyFileError(f"{path}: expected one top folder in the archive, found {sorted(tops)[:5]}")
         top = tops.pop()
         for n in names:
-            rel = n[len(top) + 1:]
+            rel = n[len(top) + 1 :]
             if not any(p.fullmatch(rel) for p in _PT2_MEMBERS):
-                raise UnsafePolicyFileError(f"{path}: archive member {rel!r} is not part of a tensor-only exported program "
-                                            "(refused: it could be a pickle or a compiled library)")
+                raise UnsafePolicyFileError(
+                    f"{path}: archive member {rel!r} is not part of a tensor-only exported program "
+                    "(refused: it could be a pickle or a compiled library)"
+                )
         for n in names:
-            rel = n[len(top) + 1:]
+            rel = n[len(top) + 1 :]
             if rel.endswith("_config.json"):
                 try:
                     config = json.loads(zf.read(n)).get("config", {})
@@ -105,8 +131,9 @@ def check_pt2_archive(path: str | Path) -> None:
                     raise UnsafePolicyFileError(f"{path}: {rel} is not valid JSON ({exc})") from None
                 for fqn, meta in config.items():
                     if not isinstance(meta, dict) or meta.get("use_pickle") or meta.get("tensor_meta") is None:
-                        raise UnsafePolicyFileError(f"{path}: {rel} entry {fqn!r} is stored as a pickle or an object, "
-                                                    "not as raw tensor bytes (refused)")
+                        raise UnsafePolicyFileError(
+                            f"{path}: {rel} entry {fqn!r} is stored as a pickle or an object, not as raw tensor bytes (refused)"
+                        )
             elif rel.startswith("models/"):
                 try:
                     program = json.loads(zf.read(n))
@@ -141,8 +168,9 @@ def load_exported_program(path: str | Path):
     except UnsafePolicyFileError:
         raise
     except Exception as exc:  # noqa: BLE001 - any failure of the restricted load: one error naming the file
-        raise UnsafePolicyFileError(f"{path}: cannot load as a weights-only exported program: "
-                                    f"{str(exc).splitlines()[0][:200]}") from None
+        raise UnsafePolicyFileError(
+            f"{path}: cannot load as a weights-only exported program: {str(exc).splitlines()[0][:200]}"
+        ) from None
 
 
 def _numpy_globals() -> list:
@@ -163,7 +191,9 @@ def load_checkpoint(path: str | Path) -> dict:
     except FileNotFoundError:
         raise
     except Exception as exc:  # noqa: BLE001 - a refused global or a corrupt file: one error naming the file
-        first = next((line.strip() for line in str(exc).splitlines() if "WeightsUnpickler error" in line), str(exc).splitlines()[0])
+        first = next(
+            (line.strip() for line in str(exc).splitlines() if "WeightsUnpickler error" in line), str(exc).splitlines()[0]
+        )
         raise UnsafePolicyFileError(f"{path}: refused as a checkpoint (weights-only load): {first[:240]}") from None
     if not isinstance(ck, dict):
         raise UnsafePolicyFileError(f"{path}: a checkpoint is a dict, got {type(ck).__name__}")

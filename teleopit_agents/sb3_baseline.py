@@ -149,14 +149,36 @@ def make_sb3_model(cfg: TrainCfg, env: VecNormalize, tensorboard: bool = True) -
     if n_batch % p.minibatches:
         raise ValueError(f"num_envs * steps_per_env = {n_batch} is not divisible by ppo.minibatches = {p.minibatches}")
     policy_kwargs = {
-        "features_extractor_class": TemporalFeatures, "features_extractor_kwargs": {"conv_channels": tuple(net.conv_channels)},
-        "share_features_extractor": False, "net_arch": {"pi": list(net.actor_hidden), "vf": list(net.critic_hidden)},
-        "activation_fn": nn.ELU, "log_std_init": math.log(net.init_std), "ortho_init": False, "normalize_images": False,
+        "features_extractor_class": TemporalFeatures,
+        "features_extractor_kwargs": {"conv_channels": tuple(net.conv_channels)},
+        "share_features_extractor": False,
+        "net_arch": {"pi": list(net.actor_hidden), "vf": list(net.critic_hidden)},
+        "activation_fn": nn.ELU,
+        "log_std_init": math.log(net.init_std),
+        "ortho_init": False,
+        "normalize_images": False,
     }
-    return PPO("MultiInputPolicy", env, learning_rate=p.lr, n_steps=p.steps_per_env, batch_size=n_batch // p.minibatches,
-               n_epochs=p.epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip, clip_range_vf=p.clip,
-               normalize_advantage=True, ent_coef=p.entropy_coef, vf_coef=p.value_coef, max_grad_norm=p.max_grad_norm,
-               target_kl=None, policy_kwargs=policy_kwargs, seed=cfg.seed, device=cfg.device, verbose=0)
+    return PPO(
+        "MultiInputPolicy",
+        env,
+        learning_rate=p.lr,
+        n_steps=p.steps_per_env,
+        batch_size=n_batch // p.minibatches,
+        n_epochs=p.epochs,
+        gamma=p.gamma,
+        gae_lambda=p.gae_lambda,
+        clip_range=p.clip,
+        clip_range_vf=p.clip,
+        normalize_advantage=True,
+        ent_coef=p.entropy_coef,
+        vf_coef=p.value_coef,
+        max_grad_norm=p.max_grad_norm,
+        target_kl=None,
+        policy_kwargs=policy_kwargs,
+        seed=cfg.seed,
+        device=cfg.device,
+        verbose=0,
+    )
 
 
 def vecnormalize_path(model_path: str | Path) -> Path:
@@ -168,8 +190,9 @@ def vecnormalize_path(model_path: str | Path) -> Path:
     return model_path.with_name(model_path.stem.replace("sb3_", "sb3_vecnormalize_", 1) + ".pkl")
 
 
-def train_sb3(cfg: TrainCfg, max_iterations: int | None = None, progress: bool = False,
-              resume: str | Path | None = None) -> dict[str, Any]:
+def train_sb3(
+    cfg: TrainCfg, max_iterations: int | None = None, progress: bool = False, resume: str | Path | None = None
+) -> dict[str, Any]:
     """Train SB3 PPO; writes ``sb3_model.zip`` + ``sb3_vecnormalize.pkl``, checkpoints, CSV and TensorBoard logs
     under ``cfg.log_dir``. ``resume``: a saved model (its VecNormalize beside it, see :func:`vecnormalize_path`);
     the step count, weights, optimiser, normaliser statistics and adaptive rate continue.
@@ -196,14 +219,22 @@ def train_sb3(cfg: TrainCfg, max_iterations: int | None = None, progress: bool =
     remaining = max(cfg.total_env_steps - done_steps, 0)
     total = remaining if max_iterations is None else min(remaining, max_iterations * per_iteration)
     timing = TimingStats()
-    callbacks = [KLAdaptiveLR(cfg, lr), timing,
-                 CheckpointCallback(save_freq=max(1, cfg.checkpoint_every * cfg.ppo.steps_per_env), save_path=str(log_dir / "checkpoints"),
-                                    name_prefix="sb3", save_vecnormalize=True)]
+    callbacks = [
+        KLAdaptiveLR(cfg, lr),
+        timing,
+        CheckpointCallback(
+            save_freq=max(1, cfg.checkpoint_every * cfg.ppo.steps_per_env),
+            save_path=str(log_dir / "checkpoints"),
+            name_prefix="sb3",
+            save_vecnormalize=True,
+        ),
+    ]
     t0 = time.perf_counter()
     try:
         # SB3 counts total_timesteps from the loaded step count when reset_num_timesteps=False
-        model.learn(total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress,
-                    reset_num_timesteps=done_steps == 0)
+        model.learn(
+            total_timesteps=total, callback=CallbackList(callbacks), progress_bar=progress, reset_num_timesteps=done_steps == 0
+        )
     except KeyboardInterrupt:
         print("\ninterrupted: saving the SB3 model")
     finally:
@@ -211,8 +242,13 @@ def train_sb3(cfg: TrainCfg, max_iterations: int | None = None, progress: bool =
         model.save(log_dir / MODEL_NAME)
         env.save(str(log_dir / VECNORM_NAME))
         env.close()
-    row: dict[str, Any] = {"algo": "sb3-ppo", "env_steps": int(model.num_timesteps), "wall_s": wall,
-                           "iterations": len(timing.iterations), "iteration_times": list(timing.iterations)}
+    row: dict[str, Any] = {
+        "algo": "sb3-ppo",
+        "env_steps": int(model.num_timesteps),
+        "wall_s": wall,
+        "iterations": len(timing.iterations),
+        "iteration_times": list(timing.iterations),
+    }
     if timing.iterations:
         collect, update = timing.iterations[-1]
         row.update(steps_per_s=per_iteration / (collect + update), collect_share=collect / (collect + update))

@@ -25,8 +25,9 @@ class BatchedTrackingEnv(EnvBase):
         specs["episode_step"] = Unbounded(shape=(n, 1), dtype=torch.int64, device=device)
         self.observation_spec = Composite(specs, shape=(n,), device=device)
         act = vector_env.single_action_space
-        self.action_spec = Bounded(low=float(act.low.min()), high=float(act.high.max()), shape=(n, act.shape[0]),
-                                   dtype=torch.float32, device=device)
+        self.action_spec = Bounded(
+            low=float(act.low.min()), high=float(act.high.max()), shape=(n, act.shape[0]), dtype=torch.float32, device=device
+        )
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32, device=device)
         flag = lambda: Categorical(2, shape=(n, 1), dtype=torch.bool, device=device)
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=(n,), device=device)
@@ -59,8 +60,12 @@ class BatchedTrackingEnv(EnvBase):
         td = self._obs_td(obs, info)
         te = torch.as_tensor(terminated, device=self.device).reshape(-1, 1)
         tr = torch.as_tensor(truncated, device=self.device).reshape(-1, 1)
-        td.update(reward=torch.as_tensor(reward, dtype=torch.float32, device=self.device).reshape(-1, 1),
-                  terminated=te, truncated=tr, done=te | tr)
+        td.update(
+            reward=torch.as_tensor(reward, dtype=torch.float32, device=self.device).reshape(-1, 1),
+            terminated=te,
+            truncated=tr,
+            done=te | tr,
+        )
         return TensorDict(td, batch_size=self.batch_size, device=self.device)
 
     def _set_seed(self, seed: int | None) -> None:

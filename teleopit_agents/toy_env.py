@@ -24,12 +24,14 @@ class ToyReachVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 8, episode_steps: int = 24, **_ignored):
         self.num_envs = num_envs
         self.episode_steps = episode_steps
-        self.single_observation_space = gym.spaces.Dict({
-            "policy": gym.spaces.Box(-np.inf, np.inf, (POLICY_DIM,), np.float32),
-            "critic": gym.spaces.Box(-np.inf, np.inf, (CRITIC_DIM,), np.float32),
-            "policy_history": gym.spaces.Box(-np.inf, np.inf, (10, POLICY_DIM), np.float32),
-            "critic_history": gym.spaces.Box(-np.inf, np.inf, (10, CRITIC_DIM), np.float32),
-        })
+        self.single_observation_space = gym.spaces.Dict(
+            {
+                "policy": gym.spaces.Box(-np.inf, np.inf, (POLICY_DIM,), np.float32),
+                "critic": gym.spaces.Box(-np.inf, np.inf, (CRITIC_DIM,), np.float32),
+                "policy_history": gym.spaces.Box(-np.inf, np.inf, (10, POLICY_DIM), np.float32),
+                "critic_history": gym.spaces.Box(-np.inf, np.inf, (10, CRITIC_DIM), np.float32),
+            }
+        )
         self.single_action_space = gym.spaces.Box(-10.0, 10.0, (29,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -43,8 +45,12 @@ class ToyReachVectorEnv(VectorEnv):
         p = np.zeros((n, POLICY_DIM), np.float32)
         c = np.zeros((n, CRITIC_DIM), np.float32)
         p[:, 0] = c[:, 0] = self.t - self.x
-        return {"policy": p, "critic": c, "policy_history": np.repeat(p[:, None], 10, 1),
-                "critic_history": np.repeat(c[:, None], 10, 1)}
+        return {
+            "policy": p,
+            "critic": c,
+            "policy_history": np.repeat(p[:, None], 10, 1),
+            "critic_history": np.repeat(c[:, None], 10, 1),
+        }
 
     def _info(self):
         return {"episode_step": self.step_count.copy()}

@@ -15,8 +15,12 @@ from pathlib import Path
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="teleopit train", description=__doc__.splitlines()[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n", 1)[1])
+    parser = argparse.ArgumentParser(
+        prog="teleopit train",
+        description=__doc__.splitlines()[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n", 1)[1],
+    )
     parser.add_argument("--config", default="cpu", choices=["cpu", "paper"])
     parser.add_argument("--algo", default="torchrl-ppo", choices=["torchrl-ppo", "sb3-ppo"])
     parser.add_argument("--resume", type=Path, default=None, help="checkpoint to continue from")
@@ -25,17 +29,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--num-workers", type=int, default=None)
     parser.add_argument("--device", default=None, help="cpu or cuda (the learner)")
     parser.add_argument("--no-progress", action="store_true")
-    parser.add_argument("--max-minutes", type=float, default=None,
-                        help="stop with a checkpoint at the last iteration that ends before this wall time")
+    parser.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop with a checkpoint at the last iteration that ends before this wall time",
+    )
     parser.add_argument("overrides", nargs="*", help="field=value, e.g. total_env_steps=2e6 ppo.lr=3e-4")
     args = parser.parse_args(argv)
     from teleopit_agents.config import apply_overrides, preset
     from teleopit_envs.motion.errors import MotionFileError
 
     cfg = preset(args.config)
-    pairs = [o if not o.startswith("total_env_steps=") else f"total_env_steps={int(float(o.split('=')[1]))}" for o in args.overrides]
+    pairs = [
+        o if not o.startswith("total_env_steps=") else f"total_env_steps={int(float(o.split('=')[1]))}" for o in args.overrides
+    ]
     cfg = apply_overrides(cfg, pairs)
-    extra = {k: v for k, v in (("collector", args.collector), ("num_workers", args.num_workers), ("device", args.device)) if v is not None}
+    extra = {
+        k: v
+        for k, v in (("collector", args.collector), ("num_workers", args.num_workers), ("device", args.device))
+        if v is not None
+    }
     if extra:
         import dataclasses
 
@@ -66,8 +80,13 @@ def main(argv: list[str] | None = None) -> int:
         if extra:
             cfg = dataclasses.replace(cfg, **extra)
     try:
-        row = train(cfg, resume=args.resume, max_iterations=args.max_iterations, progress=not args.no_progress,
-                    max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes)
+        row = train(
+            cfg,
+            resume=args.resume,
+            max_iterations=args.max_iterations,
+            progress=not args.no_progress,
+            max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes,
+        )
     except (ResumeRefused, MotionFileError) as exc:  # MotionFileError: a bad motions= file or dataset spec
         print(f"teleopit train: {exc}", file=sys.stderr)
         return 2

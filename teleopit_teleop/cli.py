@@ -107,14 +107,21 @@ def _teleop_parser() -> argparse.ArgumentParser:
                    "Unitree G1 over unitree_sdk2py/DDS, starts damped, docs/teleop.md 'Real G1')")  # fmt: skip
     p.add_argument("--net-iface", default=None, help="--robot g1: network interface wired to the robot (e.g. enp3s0)")
     p.add_argument("--dds-domain", type=int, default=0, help="--robot g1: DDS domain id (default 0)")
-    p.add_argument("--policy", default="default",
-                   help="tracking policy: twist2 (TWIST2's released tracker, its own torque PD at 1 kHz), an export .pt/.pt2 "
-                        f"(ours: {DEFAULT_POLICY.relative_to(DEFAULT_POLICY.parents[2])}), or default (twist2 when the shared "
-                        "data has it, else ours)")
+    p.add_argument(
+        "--policy",
+        default="default",
+        help="tracking policy: twist2 (TWIST2's released tracker, its own torque PD at 1 kHz), an export .pt/.pt2 "
+        f"(ours: {DEFAULT_POLICY.relative_to(DEFAULT_POLICY.parents[2])}), or default (twist2 when the shared "
+        "data has it, else ours)",
+    )
     p.add_argument("--hand", default="linkerhand_l6_right", help="hand config on both wrists")
     p.add_argument("--record", default=None, help="record a 30 Hz MCAP session here")
-    p.add_argument("--viewer", default="none", choices=("none", "meshcat", "mujoco"),
-                   help="live viewer: meshcat (browser, URL printed at start; 127.0.0.1 only), mujoco (window; needs a display)")
+    p.add_argument(
+        "--viewer",
+        default="none",
+        choices=("none", "meshcat", "mujoco"),
+        help="live viewer: meshcat (browser, URL printed at start; 127.0.0.1 only), mujoco (window; needs a display)",
+    )
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (from the first recorded state)")
     p.add_argument("--auto-mocap", default="1.0", help="enter MOCAP S seconds after the Kp ramp ('off': buttons/keys only; "
                    "default 1.0 for replays, off for pico)")  # fmt: skip

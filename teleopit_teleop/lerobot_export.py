@@ -139,8 +139,9 @@ def read_session(path: str | Path) -> Episode:
         bad = ~np.isfinite(arrays[key]).all(axis=1)
         if bad.any():  # never exported: a NaN joint state would train a policy on garbage
             k = int(np.argmax(bad))
-            raise ExportError(f"{path}: {topic} field {field} holds NaN/inf at tick {k} (log time {int(t[k])} ns; "
-                              f"{int(bad.sum())} ticks)")
+            raise ExportError(
+                f"{path}: {topic} field {field} holds NaN/inf at tick {k} (log time {int(t[k])} ns; {int(bad.sum())} ticks)"
+            )
     return Episode(str(path), (t - t[0]) * 1e-9, arrays["state"], arrays["action"], cams, t,
                    (np.array(cam_t, dtype=np.int64), cam_jpeg) if cam_jpeg else None,
                    tuple(v["mode"] for _, v in rows))  # fmt: skip

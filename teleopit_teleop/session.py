@@ -154,8 +154,10 @@ def _load_mcap(path: Path) -> Session:
                 frames.append(frame)
                 times.append(message.log_time * 1e-9)
     except (McapError, EOFError, ValueError, OSError) as exc:
-        raise SessionError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc}); an unfinished "
-                           "recording needs `teleopit recording repair`") from None
+        raise SessionError(
+            f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc}); an unfinished "
+            "recording needs `teleopit recording repair`"
+        ) from None
     if not frames:
         raise SessionError(f"{path}: no usable tracking message on topic /xr/raw ({skipped} skipped)")
     rate = 72.0
@@ -173,13 +175,14 @@ def _check_times(times: list[float], name: str, field: str) -> None:
     for k in range(1, len(times)):
         step = times[k] - hi
         if step > MAX_GAP_S or step < -MAX_BACKSTEP_S:
-            raise SessionError(f"{name}: message {k}: field {field} = {times[k]:.6g} s jumps {step:+.3g} s from the "
-                               f"previous message (limits +{MAX_GAP_S:g} s / -{MAX_BACKSTEP_S:g} s)")
+            raise SessionError(
+                f"{name}: message {k}: field {field} = {times[k]:.6g} s jumps {step:+.3g} s from the "
+                f"previous message (limits +{MAX_GAP_S:g} s / -{MAX_BACKSTEP_S:g} s)"
+            )
         hi = max(hi, times[k])
 
 
-def _finish(times: list[float], frames: list[UnityTracking], rate: float, skipped: int, name: str,
-            field: str = "t") -> Session:
+def _finish(times: list[float], frames: list[UnityTracking], rate: float, skipped: int, name: str, field: str = "t") -> Session:
     if not frames:
         raise SessionError(f"{name}: no usable tracking message ({skipped} skipped)")
     _check_times(times, name, field)

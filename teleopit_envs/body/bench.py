@@ -35,14 +35,18 @@ def run_benchmark(budgets: tuple[int, ...] = (1, 2, 4, 8), frames: int | None = 
     bvh = Path(path) if path else default_bvh_path()
     motion = load_bvh(bvh, mapping.up_axis, mapping.unit_scale)
     runs = []
-    table = [f"{'budget':>6} {'frames/s':>9} {'iters/frame':>11} {'limit viol.':>11} {'penetr. cm':>10} {'skate cm/s':>10} {'kp err cm':>9}"]
+    table = [
+        f"{'budget':>6} {'frames/s':>9} {'iters/frame':>11} {'limit viol.':>11} {'penetr. cm':>10} {'skate cm/s':>10} {'kp err cm':>9}"
+    ]
     for b in budgets:
         res = retarget_motion(motion, mapping, RetargetConfig(max_iterations=b), max_frames=frames)
         r = res.report
         row = {"budget": b, "iterations_per_frame": res.stats.iterations / max(res.stats.frames_out, 1), **r.as_dict()}
         runs.append(row)
-        table.append(f"{b:>6} {r.frames_per_s:>9.0f} {row['iterations_per_frame']:>11.2f} {r.joint_limit_violations:>11} "
-                     f"{r.max_foot_penetration_cm:>10.2f} {r.foot_skate_cm_per_s:>10.2f} {r.mean_keypoint_error_cm:>9.2f}")
+        table.append(
+            f"{b:>6} {r.frames_per_s:>9.0f} {row['iterations_per_frame']:>11.2f} {r.joint_limit_violations:>11} "
+            f"{r.max_foot_penetration_cm:>10.2f} {r.foot_skate_cm_per_s:>10.2f} {r.mean_keypoint_error_cm:>9.2f}"
+        )
     ok = [r for r in runs if r["joint_limit_violations"] == 0 and r["max_foot_penetration_cm"] < MAX_PENETRATION_CM]
     best = max(ok, key=lambda r: r["frames_per_s"]) if ok else runs[-1]
     return {

@@ -179,10 +179,10 @@ def parse_bvh(text: str, source: str = "<string>") -> BvhData:
         raise tok.error(f"Frame Time must be > 0, got {frame_time:g}")
     n_channels = sum(len(j.channels) for j in joints)
     start_line = tok.items[tok.pos][1] if tok.pos < len(tok.items) else None
-    rest = tok.items[tok.pos:]
+    rest = tok.items[tok.pos :]
     if start_line is None:
         raise BodyInputError(f"{source}: Frames: {int(n_frames)} but no motion lines")
-    lines = text.splitlines()[start_line - 1:]
+    lines = text.splitlines()[start_line - 1 :]
     rows = [ln.split() for ln in lines if ln.strip()]
     if len(rows) != int(n_frames):
         raise BodyInputError(f"{source}: header says Frames: {int(n_frames)}, file has {len(rows)} motion lines")
@@ -311,8 +311,10 @@ def check_positions(pos_w: np.ndarray, source: str, unit_scale: float) -> None:
     bad = ~np.isfinite(pos_w).all(axis=(1, 2)) | (np.abs(np.nan_to_num(pos_w, nan=np.inf)).max(axis=(1, 2)) > MAX_POSITION_M)
     if bad.any():
         k = int(np.argmax(bad))
-        raise BodyInputError(f"{source}: frame {k}: joint positions reach {np.abs(pos_w[k]).max():.3g} m "
-                             f"(limit {MAX_POSITION_M:g} m from the origin; unit_scale {unit_scale:g} m per unit)")
+        raise BodyInputError(
+            f"{source}: frame {k}: joint positions reach {np.abs(pos_w[k]).max():.3g} m "
+            f"(limit {MAX_POSITION_M:g} m from the origin; unit_scale {unit_scale:g} m per unit)"
+        )
 
 
 def nominal_fps(frame_time: float) -> float:
@@ -346,8 +348,10 @@ def bvh_to_motion(bvh: BvhData, up_axis: str = "y", unit_scale: float = 0.01, na
     rest_pos_w, rest_quat_w = _to_project(rest_pos, rest_rot, up, unit_scale)
     extent = np.ptp(np.concatenate([rest_pos_w[0], rest_end[0] @ up.T * unit_scale]), axis=0).max()
     if not extent > MIN_SKELETON_M:
-        raise BodyInputError(f"{bvh.source}: the rest skeleton spans {extent:.3g} m (OFFSETs all zero or tiny; "
-                             f"need > {MIN_SKELETON_M} m: no body height)")
+        raise BodyInputError(
+            f"{bvh.source}: the rest skeleton spans {extent:.3g} m (OFFSETs all zero or tiny; "
+            f"need > {MIN_SKELETON_M} m: no body height)"
+        )
     names = bvh.joint_names
     rest = HumanFrame(0.0, names, rest_pos_w[0], rest_quat_w[0], np.ones(len(names), dtype=bool))
     return HumanMotion(

@@ -44,8 +44,10 @@ def retarget_main(argv: list[str] | None = None) -> int:
         for field in ("root_pos", "root_quat_wxyz", "joint_pos"):  # never write NaN into a clip
             bad = ~np.isfinite(getattr(c, field)).all(axis=1)
             if bad.any():
-                raise BodyInputError(f"{args.input}: the retargeted clip holds NaN/inf in field {field} from frame "
-                                     f"{int(np.argmax(bad))} ({int(bad.sum())} frames); nothing written")
+                raise BodyInputError(
+                    f"{args.input}: the retargeted clip holds NaN/inf in field {field} from frame "
+                    f"{int(np.argmax(bad))} ({int(bad.sum())} frames); nothing written"
+                )
     except (BodyInputError, ValueError, FileNotFoundError) as exc:
         msg = str(exc) if str(args.input) in str(exc) else f"{args.input}: {exc}"
         print(f"teleopit retarget-body: error: {msg}", file=sys.stderr)
@@ -61,8 +63,10 @@ def retarget_main(argv: list[str] | None = None) -> int:
 
 def bench_main(argv: list[str] | None = None) -> int:
     """``teleopit bench body-retarget [--json]``; returns the exit code."""
-    p = argparse.ArgumentParser(prog="teleopit bench body-retarget",
-                                description="Frames/s (one core) and quality at each IK iteration budget, on the shared Xsens take.")
+    p = argparse.ArgumentParser(
+        prog="teleopit bench body-retarget",
+        description="Frames/s (one core) and quality at each IK iteration budget, on the shared Xsens take.",
+    )
     p.add_argument("--json", action="store_true", help="print the results as JSON (last stdout line; key frames_per_s)")
     p.add_argument("--budgets", default="1,2,4,8", help="comma-separated IK iteration budgets (default 1,2,4,8)")
     p.add_argument("--frames", type=int, default=None, help="retarget only the first N frames (default: all)")

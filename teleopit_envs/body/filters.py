@@ -32,7 +32,9 @@ class PoseLowPass:
             return 1.0
         return 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * max(dt, 0.0))
 
-    def __call__(self, pos: np.ndarray, quat: np.ndarray, joints: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def __call__(
+        self, pos: np.ndarray, quat: np.ndarray, joints: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self._state is None or self.cutoff_hz == 0:
             self._state = (pos.copy(), quat.copy(), joints.copy())
             return self._state

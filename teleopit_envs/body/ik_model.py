@@ -80,7 +80,9 @@ def build_ik_model(mapping: SkeletonMapping) -> IkModel:
     tasks = list(mapping.tasks)
     for t in tasks:
         if t.robot not in bodies:
-            raise BodyInputError(f"{mapping.source}: task {t.name!r}: robot body {t.robot!r} is not in the G1; bodies: {sorted(bodies)}")
+            raise BodyInputError(
+                f"{mapping.source}: task {t.name!r}: robot body {t.robot!r} is not in the G1; bodies: {sorted(bodies)}"
+            )
         spec.body(t.robot).add_site(name=task_site(t.name), pos=list(t.robot_offset))
     if mapping.head is not None:
         spec.body(HEAD_SITE_BODY).add_site(name=task_site("head"), pos=list(HEAD_SITE_POS))

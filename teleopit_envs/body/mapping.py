@@ -158,8 +158,18 @@ def _vec(raw: object, n: int, where: str) -> tuple[float, ...]:
     return tuple(float(v) for v in arr)
 
 
-_TASK_KEYS = {"name", "robot", "human", "human_orientation", "parent", "scale", "position_weight", "orientation_weight",
-              "robot_offset", "rot_offset_wxyz"}
+_TASK_KEYS = {
+    "name",
+    "robot",
+    "human",
+    "human_orientation",
+    "parent",
+    "scale",
+    "position_weight",
+    "orientation_weight",
+    "robot_offset",
+    "rot_offset_wxyz",
+}
 
 
 def _task(raw: dict, where: str, default_name: str) -> TaskMapping:
@@ -191,16 +201,27 @@ def parse_mapping(data: dict, source: str, name: str) -> SkeletonMapping:
     Raises:
         BodyInputError: a missing, unknown or bad field (named in the message).
     """
-    top = {"name", "description", "up_axis", "unit_scale", "nominal_height", "calibration", "rest_forward",
-           "robot_rest_joints", "task", "head"}
+    top = {
+        "name",
+        "description",
+        "up_axis",
+        "unit_scale",
+        "nominal_height",
+        "calibration",
+        "rest_forward",
+        "robot_rest_joints",
+        "task",
+        "head",
+    }
     unknown = sorted(set(data) - top)
     if unknown:
         raise BodyInputError(f"{source}: unknown keys {unknown}; valid: {sorted(top)}")
     raw_tasks = data.get("task")
     if not isinstance(raw_tasks, list) or not raw_tasks:
         raise BodyInputError(f"{source}: needs at least one [[task]] table")
-    tasks = tuple(_task(t, f"{source}: task {i} ({t.get('robot', '?')})", t.get("robot", f"task{i}"))
-                  for i, t in enumerate(raw_tasks))
+    tasks = tuple(
+        _task(t, f"{source}: task {i} ({t.get('robot', '?')})", t.get("robot", f"task{i}")) for i, t in enumerate(raw_tasks)
+    )
     head = _task(data["head"], f"{source}: [head]", "head") if "head" in data else None
     rest_joints = data.get("robot_rest_joints", {})
     if not isinstance(rest_joints, dict) or not all(isinstance(v, (int, float)) for v in rest_joints.values()):

@@ -41,9 +41,14 @@ class OfflineResult:
     human_height: float
 
 
-def retarget_motion(motion: HumanMotion, mapping: SkeletonMapping, config: RetargetConfig | None = None,
-                    human_height: float | None = None, fps: float | None = None,
-                    max_frames: int | None = None) -> OfflineResult:
+def retarget_motion(
+    motion: HumanMotion,
+    mapping: SkeletonMapping,
+    config: RetargetConfig | None = None,
+    human_height: float | None = None,
+    fps: float | None = None,
+    max_frames: int | None = None,
+) -> OfflineResult:
     """Retarget ``motion`` frame by frame.
 
     Args:
@@ -68,7 +73,9 @@ def retarget_motion(motion: HumanMotion, mapping: SkeletonMapping, config: Retar
         assert ref is not None  # BVH frames are finite by construction
         root_pos[k], root_quat[k], joints[k] = ref.root_pos_w, ref.root_quat_w, ref.joint_pos
     elapsed = time.perf_counter() - t0
-    source = MotionClip(motion.name, motion.fps, root_pos, root_quat, joints, JOINT_NAMES, f"{motion.source} (retargeted: {mapping.name})")
+    source = MotionClip(
+        motion.name, motion.fps, root_pos, root_quat, joints, JOINT_NAMES, f"{motion.source} (retargeted: {mapping.name})"
+    )
     clip = source if fps is None or abs(fps - motion.fps) < 1e-9 else resample(source, fps)
     report = clip_report(clip, rt.ik, rt.stats.mean_keypoint_error, rt.stats.dropped_nan, n / max(elapsed, 1e-9))
     return OfflineResult(clip, source, report, rt.stats, float(human_height))

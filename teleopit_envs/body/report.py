@@ -72,8 +72,9 @@ def foot_kinematics(clip: MotionClip, ik: IkModel) -> tuple[np.ndarray, np.ndarr
     return low, sites
 
 
-def clip_report(clip: MotionClip, ik: IkModel, mean_keypoint_error_m: float, dropped_nan: int = 0,
-                frames_per_s: float = 0.0) -> BodyReport:
+def clip_report(
+    clip: MotionClip, ik: IkModel, mean_keypoint_error_m: float, dropped_nan: int = 0, frames_per_s: float = 0.0
+) -> BodyReport:
     """Compute the report of ``clip``."""
     clip = clip.in_model_order()
     lo, hi = ik.joint_lower, ik.joint_upper

@@ -107,8 +107,13 @@ class BodyRetargeter:
         >>> ref = rt.step(motion.frame(0))
     """
 
-    def __init__(self, mapping: SkeletonMapping, human_height: float, rest: HumanFrame | None = None,
-                 config: RetargetConfig = RetargetConfig()) -> None:
+    def __init__(
+        self,
+        mapping: SkeletonMapping,
+        human_height: float,
+        rest: HumanFrame | None = None,
+        config: RetargetConfig = RetargetConfig(),
+    ) -> None:
         self.mapping = mapping
         self.config = config
         self.ik: IkModel = build_ik_model(mapping)
@@ -122,8 +127,9 @@ class BodyRetargeter:
         ]
         self._head_task = None
         if mapping.head is not None:
-            self._head_task = mink.FrameTask(task_site("head"), "site", position_cost=0.0,
-                                             orientation_cost=mapping.head.orientation_weight)
+            self._head_task = mink.FrameTask(
+                task_site("head"), "site", position_cost=0.0, orientation_cost=mapping.head.orientation_weight
+            )
         posture = mink.PostureTask(model, cost=config.posture_cost)
         posture.set_target(self._q_rest)
         self._all_tasks: list = self._tasks + ([self._head_task] if self._head_task else []) + [posture]
@@ -133,7 +139,9 @@ class BodyRetargeter:
             hinges = {model.joint(j).name: config.max_joint_speed for j in range(model.njnt)
                       if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE}  # fmt: skip
             self._speed_limits = self._limits + [mink.VelocityLimit(model, hinges)]
-        self._site_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, task_site(t.name)) for t in self.calib.tasks])
+        self._site_ids = np.array(
+            [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, task_site(t.name)) for t in self.calib.tasks]
+        )
         self._pos_tasks = np.array([t.position_weight > 0 for t in self.calib.tasks])
         self._filter = PoseLowPass(config.lowpass_hz)
         self._ground = GroundCalibrator(config.ground_window)
@@ -165,7 +173,9 @@ class BodyRetargeter:
         assert self._joint_index is not None
         return self._joint_index
 
-    def _joint_pose(self, frame: HumanFrame, index: dict[str, int], pos_name: str, rot_name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    def _joint_pose(
+        self, frame: HumanFrame, index: dict[str, int], pos_name: str, rot_name: str
+    ) -> tuple[np.ndarray, np.ndarray] | None:
         """World pose of a human joint, or its held pose relative to the root when invalid."""
         ip, ir = index[pos_name], index[rot_name]
         key = f"{pos_name}|{rot_name}"

@@ -95,6 +95,7 @@ def solve_chain(model: mujoco.MjModel, chain: Chain, grid: np.ndarray) -> np.nda
     for order in (range(i0, len(grid)), range(i0, -1, -1)):
         theta = np.zeros(len(p_adr))
         for i in order:
+
             def fun(th, d=grid[i]):
                 qpos = np.zeros(model.nq)
                 qpos[d_adr] = d
@@ -139,13 +140,15 @@ ROHAND_CHAINS: tuple[Chain, ...] = tuple(
     Chain(
         driver=f"{f}_slider_link",
         passive=(f"{f}_slider_abpart_link", f"{f}_proximal_link", f"{f}_distal_link", f"{f}_connecting_link"),
-        closures=(Closure(f"{f}_slider_abpart_link", f"{f}_proximal_link"),
-                  Closure(f"{f}_connecting_link", f"{f}_distal_link")),
+        closures=(Closure(f"{f}_slider_abpart_link", f"{f}_proximal_link"), Closure(f"{f}_connecting_link", f"{f}_distal_link")),
     )
     for f in ("if", "mf", "rf", "lf")
 ) + (
-    Chain(driver="th_slider_link", passive=("th_connecting_link", "th_distal_link"),
-          closures=(Closure("th_connecting_link", "th_distal_link"),)),
+    Chain(
+        driver="th_slider_link",
+        passive=("th_connecting_link", "th_distal_link"),
+        closures=(Closure("th_connecting_link", "th_distal_link"),),
+    ),
 )
 
 

@@ -110,7 +110,9 @@ def keep_subtree(spec: mujoco.MjSpec, root_name: str, where: str) -> None:
     sensor, keyframe and contact pair/exclude (which may name removed elements) are deleted."""
     root = spec.body(root_name)
     if root is None:
-        raise HandConfigError(f"{where}: root_body {root_name!r} is not a body; valid: {sorted(b.name for b in spec.bodies if b.name)}")
+        raise HandConfigError(
+            f"{where}: root_body {root_name!r} is not a body; valid: {sorted(b.name for b in spec.bodies if b.name)}"
+        )
     for group in (spec.actuators, spec.sensors, spec.tendons, spec.keys, spec.excludes, spec.pairs, spec.equalities):
         for item in list(group):
             spec.delete(item)

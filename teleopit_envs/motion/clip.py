@@ -75,12 +75,29 @@ class MotionClip:
         if missing:
             raise MotionFileError(f"clip {self.name!r} ({self.source}): missing joints {missing}")
         order = [index[n] for n in JOINT_NAMES]
-        return MotionClip(self.name, self.fps, self.root_pos, self.root_quat_wxyz, self.joint_pos[:, order], JOINT_NAMES, self.source, self.notes)
+        return MotionClip(
+            self.name,
+            self.fps,
+            self.root_pos,
+            self.root_quat_wxyz,
+            self.joint_pos[:, order],
+            JOINT_NAMES,
+            self.source,
+            self.notes,
+        )
 
     def slice_frames(self, start: int, stop: int) -> MotionClip:
         """Frames [start, stop)."""
-        return MotionClip(self.name, self.fps, self.root_pos[start:stop], self.root_quat_wxyz[start:stop],
-                          self.joint_pos[start:stop], self.joint_names, self.source, self.notes)
+        return MotionClip(
+            self.name,
+            self.fps,
+            self.root_pos[start:stop],
+            self.root_quat_wxyz[start:stop],
+            self.joint_pos[start:stop],
+            self.joint_names,
+            self.source,
+            self.notes,
+        )
 
     def content_hash(self) -> str:
         """SHA-256 of the clip's numbers (for caches)."""
@@ -104,8 +121,10 @@ def save_clip(clip: MotionClip, path: str | Path, dtype: type = np.float64) -> P
     for name in ("root_pos", "root_quat_wxyz", "joint_pos"):  # never write NaN / inf into a clip file
         bad = ~np.isfinite(np.asarray(getattr(clip, name), dtype=np.float64)).all(axis=1)
         if bad.any():
-            raise MotionFileError(f"{path}: not written: clip {clip.name!r} field {name} holds NaN/inf from frame "
-                                  f"{int(np.argmax(bad))} ({int(bad.sum())} frames)")
+            raise MotionFileError(
+                f"{path}: not written: clip {clip.name!r} field {name} holds NaN/inf from frame "
+                f"{int(np.argmax(bad))} ({int(bad.sum())} frames)"
+            )
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as f:
         np.savez_compressed(

@@ -48,10 +48,12 @@ def parse_formats(raw: dict, source: str) -> dict[str, CsvFormat]:
         if extra:
             raise MotionFileError(f"{source}: folders.{folder}: unknown field(s) {sorted(extra)}; fields: {sorted(known)}")
         try:
-            out[folder] = CsvFormat(fps=float(body.get("fps", DEFAULT_CSV_FORMAT.fps)),
-                                    quat=str(body.get("quat", DEFAULT_CSV_FORMAT.quat)),
-                                    repair_joint_flips=bool(body.get("repair_joint_flips", False)),
-                                    acrobatic=bool(body.get("acrobatic", False)))
+            out[folder] = CsvFormat(
+                fps=float(body.get("fps", DEFAULT_CSV_FORMAT.fps)),
+                quat=str(body.get("quat", DEFAULT_CSV_FORMAT.quat)),
+                repair_joint_flips=bool(body.get("repair_joint_flips", False)),
+                acrobatic=bool(body.get("acrobatic", False)),
+            )
         except (TypeError, ValueError) as exc:
             raise MotionFileError(f"{source}: folders.{folder}: {exc}") from exc
     return out

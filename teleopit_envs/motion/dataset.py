@@ -27,7 +27,7 @@ ASSETS_PREFIX = "assets:"
 def resolve_clip_file(file: str, root: Path | None) -> Path:
     """A spec entry's path: ``assets:REL`` under the project's assets, anything else under the data root."""
     if file.startswith(ASSETS_PREFIX):
-        return ASSETS_DIR / file[len(ASSETS_PREFIX):]
+        return ASSETS_DIR / file[len(ASSETS_PREFIX) :]
     if root is None:
         raise MotionFileError(f"clip {file!r} is relative to the data root, and none is set (TELEOPIT_DATA)")
     return root / file
@@ -112,7 +112,7 @@ class DatasetSpec:
         """Raise if two splits overlap in time on the same file."""
         names = list(self.splits)
         for i, a in enumerate(names):
-            for b in names[i + 1:]:
+            for b in names[i + 1 :]:
                 for ra in self.splits[a]:
                     for rb in self.splits[b]:
                         if ra.file == rb.file and ra.start_frac < rb.end_frac and rb.start_frac < ra.end_frac:
@@ -136,8 +136,16 @@ def cut(clip: MotionClip, start_frac: float, end_frac: float) -> MotionClip:
     n = clip.num_frames
     a, b = int(round(start_frac * n)), int(round(end_frac * n))
     part = clip.slice_frames(a, b)
-    return MotionClip(f"{clip.name}[{start_frac:g}:{end_frac:g}]", part.fps, part.root_pos, part.root_quat_wxyz,
-                      part.joint_pos, part.joint_names, part.source, part.notes)
+    return MotionClip(
+        f"{clip.name}[{start_frac:g}:{end_frac:g}]",
+        part.fps,
+        part.root_pos,
+        part.root_quat_wxyz,
+        part.joint_pos,
+        part.joint_names,
+        part.source,
+        part.notes,
+    )
 
 
 def load_split(split: str = "train", spec: DatasetSpec | str | Path | None = None, root: Path | None = None) -> list[MotionClip]:

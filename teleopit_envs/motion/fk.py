@@ -113,6 +113,11 @@ def build_reference(clip: MotionClip, fps: float = 50.0, smoothing_window: int =
             np.savez(tmp, **arrays)
             tmp.replace(path)
     return ReferenceMotion(
-        name=clip.name, fps=fps, joint_pos=clip.joint_pos, root_pos=clip.root_pos, root_quat=clip.root_quat_wxyz,
-        source=clip.source, **arrays,
+        name=clip.name,
+        fps=fps,
+        joint_pos=clip.joint_pos,
+        root_pos=clip.root_pos,
+        root_quat=clip.root_quat_wxyz,
+        source=clip.source,
+        **arrays,
     )

@@ -42,8 +42,10 @@ def main(argv: list[str] | None = None) -> int:
             use = np.maximum((jmax - jmin) / (hi - lo), 0)
             print(f"{path}")
             print(f"  name {clip.name}  frames {clip.num_frames}  fps {clip.fps:.3f}  duration {clip.duration:.2f} s")
-            print(f"  root z [{clip.root_pos[:, 2].min():.3f}, {clip.root_pos[:, 2].max():.3f}] m  "
-                  f"travel {np.linalg.norm(clip.root_pos[-1, :2] - clip.root_pos[0, :2]):.2f} m")
+            print(
+                f"  root z [{clip.root_pos[:, 2].min():.3f}, {clip.root_pos[:, 2].max():.3f}] m  "
+                f"travel {np.linalg.norm(clip.root_pos[-1, :2] - clip.root_pos[0, :2]):.2f} m"
+            )
             print(f"  foot sole height (FK) min {feet.min():.3f} m  max {feet.max():.3f} m")
             widest = np.argsort(-use)[:3]
             print("  widest joint ranges: " + ", ".join(f"{clip.joint_names[j]} [{jmin[j]:.2f}, {jmax[j]:.2f}]" for j in widest))

@@ -51,8 +51,10 @@ def read_g1_csv(path: str | Path, fmt: CsvFormat | None = None) -> MotionClip:
             continue
         cells = line.split(",")
         if len(cells) != CSV_COLUMNS:
-            raise MotionFileError(f"{path}: line {lineno}: {len(cells)} columns, expected {CSV_COLUMNS} "
-                                  f"(root xyz, quaternion {fmt.quat}, 29 joints)")
+            raise MotionFileError(
+                f"{path}: line {lineno}: {len(cells)} columns, expected {CSV_COLUMNS} "
+                f"(root xyz, quaternion {fmt.quat}, 29 joints)"
+            )
         for col, c in enumerate(cells, start=1):
             try:
                 float(c)
@@ -120,8 +122,9 @@ def _same_length(path: Path, **fields: np.ndarray) -> None:
         raise MotionFileError(f"{path}: fields differ in length (frames): {lengths}")
 
 
-def _clip(path: Path, fps: float, root_pos: np.ndarray, quat_wxyz: np.ndarray, joints: np.ndarray,
-          names: tuple[str, ...]) -> MotionClip:
+def _clip(
+    path: Path, fps: float, root_pos: np.ndarray, quat_wxyz: np.ndarray, joints: np.ndarray, names: tuple[str, ...]
+) -> MotionClip:
     """A MotionClip whose shape / fps errors name the file first."""
     try:
         return MotionClip(path.stem, fps, root_pos, quat_wxyz, joints, names, str(path))
@@ -140,7 +143,9 @@ def read_mjlab_npz(path: str | Path) -> MotionClip:
         for key in ("fps", "joint_pos", "body_pos_w", "body_quat_w"):
             if key not in z:
                 raise MotionFileError(f"{path}: missing field {key!r} (mjlab/BeyondMimic layout)")
-        fields = {key: _npz_field(path, z, key) for key in ("fps", "joint_pos", "body_pos_w", "body_quat_w", "joint_names") if key in z}
+        fields = {
+            key: _npz_field(path, z, key) for key in ("fps", "joint_pos", "body_pos_w", "body_quat_w", "joint_names") if key in z
+        }
     fps_a = np.asarray(fields["fps"]).reshape(-1)
     if fps_a.size == 0:
         raise MotionFileError(f"{path}: field fps is empty")

@@ -27,7 +27,12 @@ def mirror_clip(clip: MotionClip, suffix: str = "_mirror") -> MotionClip:
     name = clip.name[: -len(suffix)] if undo else clip.name + suffix
     notes = tuple(n for n in clip.notes if n != _NOTE) if undo else (*clip.notes, _NOTE)
     return MotionClip(
-        name=name, fps=clip.fps, root_pos=mm.mirror_vector(clip.root_pos), root_quat_wxyz=mm.mirror_quat(clip.root_quat_wxyz),
-        joint_pos=mm.mirror_joint_pos(clip.joint_pos), joint_names=clip.joint_names, source=clip.source,
+        name=name,
+        fps=clip.fps,
+        root_pos=mm.mirror_vector(clip.root_pos),
+        root_quat_wxyz=mm.mirror_quat(clip.root_quat_wxyz),
+        joint_pos=mm.mirror_joint_pos(clip.joint_pos),
+        joint_names=clip.joint_names,
+        source=clip.source,
         notes=notes,
     )

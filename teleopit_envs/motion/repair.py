@@ -51,12 +51,15 @@ def repair_joint_flips(clip: MotionClip, max_speed: float = 25.0, pad_s: float =
     for j, a, b in intervals:
         lo, hi = max(a - pad, 0), min(b + pad, t_last)
         if lo == 0 or hi == t_last:  # a flip at an end: hold the settled side
-            q[lo:hi + 1, j] = q[hi, j] if lo == 0 else q[lo, j]
+            q[lo : hi + 1, j] = q[hi, j] if lo == 0 else q[lo, j]
         else:
             w = np.linspace(0.0, 1.0, hi - lo + 1)
-            q[lo:hi + 1, j] = (1 - w) * q[lo, j] + w * q[hi, j]
+            q[lo : hi + 1, j] = (1 - w) * q[lo, j] + w * q[hi, j]
     frames = sorted({a for _, a, _ in intervals})
-    note = (f"{clip.source or clip.name}: repaired {len(intervals)} joint flip(s) faster than {max_speed:g} rad/s "
-            f"at frame(s) {frames[:10]}{' ...' if len(frames) > 10 else ''} (linear blend, {pad_s:g} s padding)")
-    return MotionClip(clip.name, clip.fps, clip.root_pos, clip.root_quat_wxyz, q, clip.joint_names, clip.source,
-                      (*clip.notes, note))
+    note = (
+        f"{clip.source or clip.name}: repaired {len(intervals)} joint flip(s) faster than {max_speed:g} rad/s "
+        f"at frame(s) {frames[:10]}{' ...' if len(frames) > 10 else ''} (linear blend, {pad_s:g} s padding)"
+    )
+    return MotionClip(
+        clip.name, clip.fps, clip.root_pos, clip.root_quat_wxyz, q, clip.joint_names, clip.source, (*clip.notes, note)
+    )

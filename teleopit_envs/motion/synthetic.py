@@ -63,7 +63,14 @@ def _interp(keys: list[Keyframe], t: float) -> dict[str, np.ndarray]:
 def _clip_keyframes() -> dict[str, list[Keyframe]]:
     K = Keyframe
     clips: dict[str, list[Keyframe]] = {}
-    clips["standing"] = [K(0.0), K(2.0, pelvis=(0.0, 0.01, -0.005)), K(4.0, pelvis=(0.0, -0.01, 0.0)), K(6.0), K(8.0, pelvis=(0.01, 0.0, -0.005)), K(10.0)]
+    clips["standing"] = [
+        K(0.0),
+        K(2.0, pelvis=(0.0, 0.01, -0.005)),
+        K(4.0, pelvis=(0.0, -0.01, 0.0)),
+        K(6.0),
+        K(8.0, pelvis=(0.01, 0.0, -0.005)),
+        K(10.0),
+    ]
     sq = [K(0.0)]
     for c in range(3):
         t0 = 0.5 + 3.0 * c
@@ -72,16 +79,20 @@ def _clip_keyframes() -> dict[str, list[Keyframe]]:
     sw = [K(0.0)]
     for c in range(5):
         t0 = 2.0 * c
-        sw += [K(t0 + 1.0, left_hand=(0.22, 0.0, 0.12), right_hand=(-0.12, 0.0, 0.02)),
-               K(t0 + 2.0, left_hand=(-0.12, 0.0, 0.02), right_hand=(0.22, 0.0, 0.12))]
+        sw += [
+            K(t0 + 1.0, left_hand=(0.22, 0.0, 0.12), right_hand=(-0.12, 0.0, 0.02)),
+            K(t0 + 2.0, left_hand=(-0.12, 0.0, 0.02), right_hand=(0.22, 0.0, 0.12)),
+        ]
     clips["arm_swings"] = sw + [K(11.0)]
     st = [K(0.0)]
     t = 0.5
     for c in range(8):
         side = 1 if c % 2 == 0 else -1  # shift onto the left foot (+y), lift the right
-        st += [K(t + 0.5, pelvis=(0.0, 0.05 * side, -0.01)),
-               K(t + 0.9, pelvis=(0.0, 0.05 * side, -0.01), **{("right_foot" if side > 0 else "left_foot"): (0.0, 0.0, 0.07, 0.0)}),
-               K(t + 1.3, pelvis=(0.0, 0.05 * side, -0.01))]
+        st += [
+            K(t + 0.5, pelvis=(0.0, 0.05 * side, -0.01)),
+            K(t + 0.9, pelvis=(0.0, 0.05 * side, -0.01), **{("right_foot" if side > 0 else "left_foot"): (0.0, 0.0, 0.07, 0.0)}),
+            K(t + 1.3, pelvis=(0.0, 0.05 * side, -0.01)),
+        ]
         t += 1.3
     clips["stepping"] = st + [K(t + 0.6)]
     tu = [K(0.0)]
@@ -98,11 +109,23 @@ def _clip_keyframes() -> dict[str, list[Keyframe]]:
         lf = (0.0, 0.0, 0.0, yaw_l)
         rf = (0.0, 0.0, 0.0, yaw_r)
         prev = tu[-1]
-        tu += [K(t + 0.5, pelvis=(0.0, shift, -0.01), pelvis_yaw=prev.pelvis_yaw, left_foot=prev.left_foot, right_foot=prev.right_foot),
-               K(t + 1.0, pelvis=(0.0, shift, -0.01), pelvis_yaw=yaw_p,
-                 left_foot=(lf[0], lf[1], 0.06 if left else 0.0, lf[3]) if left else prev.left_foot,
-                 right_foot=(rf[0], rf[1], 0.0 if left else 0.06, rf[3]) if not left else prev.right_foot),
-               K(t + 1.4, pelvis=(0.0, 0.0, 0.0), pelvis_yaw=yaw_p, left_foot=lf, right_foot=rf)]
+        tu += [
+            K(
+                t + 0.5,
+                pelvis=(0.0, shift, -0.01),
+                pelvis_yaw=prev.pelvis_yaw,
+                left_foot=prev.left_foot,
+                right_foot=prev.right_foot,
+            ),
+            K(
+                t + 1.0,
+                pelvis=(0.0, shift, -0.01),
+                pelvis_yaw=yaw_p,
+                left_foot=(lf[0], lf[1], 0.06 if left else 0.0, lf[3]) if left else prev.left_foot,
+                right_foot=(rf[0], rf[1], 0.0 if left else 0.06, rf[3]) if not left else prev.right_foot,
+            ),
+            K(t + 1.4, pelvis=(0.0, 0.0, 0.0), pelvis_yaw=yaw_p, left_foot=lf, right_foot=rf),
+        ]
         t += 1.4
     clips["turning"] = tu + [K(t + 0.5, pelvis_yaw=yaw_p, left_foot=tu[-1].left_foot, right_foot=tu[-1].right_foot)]
     return clips

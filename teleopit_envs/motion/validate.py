@@ -59,7 +59,9 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
     off = np.abs(norm - 1.0)
     if (off > cfg.quat_norm_tol).any():
         frame = int(np.argmax(off > cfg.quat_norm_tol))
-        raise MotionFileError(f"{src}: frame {frame}: root quaternion norm {norm[frame]:.4f} is not unit (tolerance {cfg.quat_norm_tol})")
+        raise MotionFileError(
+            f"{src}: frame {frame}: root quaternion norm {norm[frame]:.4f} is not unit (tolerance {cfg.quat_norm_tol})"
+        )
     quat = clip.root_quat_wxyz / norm[:, None]
     if (off > 1e-3).any():
         _warn(notes, f"{src}: root quaternions normalised (largest norm error {off.max():.4f} at frame {int(np.argmax(off))})")
@@ -72,12 +74,16 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
         elif j >= clip.num_frames - 1 - cfg.max_end_glitch_frames:
             stop = min(stop, int(j) + 1)
         else:
-            raise MotionFileError(f"{src}: frame {int(j) + 1}: root jumps {np.linalg.norm(clip.root_pos[j + 1] - clip.root_pos[j]):.2f} m "
-                                  f"inside the clip (glitch threshold {cfg.glitch_jump_m} m)")
+            raise MotionFileError(
+                f"{src}: frame {int(j) + 1}: root jumps {np.linalg.norm(clip.root_pos[j + 1] - clip.root_pos[j]):.2f} m "
+                f"inside the clip (glitch threshold {cfg.glitch_jump_m} m)"
+            )
     if start > 0:
         _warn(notes, f"{src}: trimmed glitch frame(s) 0..{start - 1} at the start (root jump > {cfg.glitch_jump_m} m)")
     if stop < clip.num_frames:
-        _warn(notes, f"{src}: trimmed glitch frame(s) {stop}..{clip.num_frames - 1} at the end (root jump > {cfg.glitch_jump_m} m)")
+        _warn(
+            notes, f"{src}: trimmed glitch frame(s) {stop}..{clip.num_frames - 1} at the end (root jump > {cfg.glitch_jump_m} m)"
+        )
     if stop - start < 2:
         raise MotionFileError(f"{src}: fewer than 2 frames left after trimming glitches")
 
@@ -95,19 +101,31 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
             kept = excess[start:stop]  # glitch frames trimmed above are not judged
             if kept.max() > cfg.max_joint_excess_rad:
                 kf, kj = np.unravel_index(int(np.argmax(kept)), kept.shape)
-                raise MotionFileError(f"{src}: frame {kf + start}: field joint_pos: {clip.joint_names[kj]} = "
-                                      f"{joint_pos[kf + start, kj]:.4g} rad, {kept[kf, kj]:.3g} rad outside its limit "
-                                      f"[{lo[kj]:.3f}, {hi[kj]:.3f}] "
-                                      f"(refused beyond {cfg.max_joint_excess_rad} rad: wrong units or columns?)")
-            msg = (f"{src}: {int(viol.any(axis=1).sum())} frames outside joint limits; worst {clip.joint_names[j]} "
-                   f"by {excess[f, j]:.3f} rad at frame {f}")
+                raise MotionFileError(
+                    f"{src}: frame {kf + start}: field joint_pos: {clip.joint_names[kj]} = "
+                    f"{joint_pos[kf + start, kj]:.4g} rad, {kept[kf, kj]:.3g} rad outside its limit "
+                    f"[{lo[kj]:.3f}, {hi[kj]:.3f}] "
+                    f"(refused beyond {cfg.max_joint_excess_rad} rad: wrong units or columns?)"
+                )
+            msg = (
+                f"{src}: {int(viol.any(axis=1).sum())} frames outside joint limits; worst {clip.joint_names[j]} "
+                f"by {excess[f, j]:.3f} rad at frame {f}"
+            )
             if cfg.clip_to_limits:
                 joint_pos = np.clip(joint_pos, lo, hi)
                 msg += " (clipped to the limits)"
             _warn(notes, msg)
 
-    out = MotionClip(clip.name, clip.fps, clip.root_pos[start:stop], quat[start:stop], joint_pos[start:stop],
-                     clip.joint_names, clip.source, tuple(notes))
+    out = MotionClip(
+        clip.name,
+        clip.fps,
+        clip.root_pos[start:stop],
+        quat[start:stop],
+        joint_pos[start:stop],
+        clip.joint_names,
+        clip.source,
+        tuple(notes),
+    )
     check_plausible(out, cfg, src, start)
     if cfg.check_feet:
         from teleopit_envs.motion.fk import foot_heights
@@ -116,8 +134,10 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
         low = feet.min(axis=1)
         if (low < cfg.min_foot_height_m).any():
             frame = int(np.argmin(low))
-            raise MotionFileError(f"{src}: frame {frame + start}: foot {-low[frame]:.2f} m below the floor; "
-                                  "a sign of a wrong quaternion order (x,y,z,w vs w,x,y,z) or units")
+            raise MotionFileError(
+                f"{src}: frame {frame + start}: foot {-low[frame]:.2f} m below the floor; "
+                "a sign of a wrong quaternion order (x,y,z,w vs w,x,y,z) or units"
+            )
     return out
 
 
@@ -131,30 +151,40 @@ def check_plausible(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()
     """
     src = src or clip.source or clip.name
     z = clip.root_pos[:, 2]
-    for bad, bound, what in ((z < cfg.min_root_height_m, cfg.min_root_height_m, "below"),
-                             (z > cfg.max_root_height_m, cfg.max_root_height_m, "above")):
+    for bad, bound, what in (
+        (z < cfg.min_root_height_m, cfg.min_root_height_m, "below"),
+        (z > cfg.max_root_height_m, cfg.max_root_height_m, "above"),
+    ):
         if bad.any():
             f = int(np.argmax(bad))
-            raise MotionFileError(f"{src}: frame {f + first}: field root_pos: root height {z[f]:.4g} m is {what} "
-                                  f"{bound} m ({int(bad.sum())} frames; units or axes?)")
+            raise MotionFileError(
+                f"{src}: frame {f + first}: field root_pos: root height {z[f]:.4g} m is {what} "
+                f"{bound} m ({int(bad.sum())} frames; units or axes?)"
+            )
     q = clip.root_quat_wxyz
     up_z = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)  # world z of the pelvis z axis
     share = float((up_z < 0.0).mean())
     if share > cfg.max_inverted_share:
         f = int(np.argmax(up_z < 0.0))
-        raise MotionFileError(f"{src}: frame {f + first}: field root_quat: pelvis upside down in {100 * share:.0f} % of the "
-                              f"frames (limit {100 * cfg.max_inverted_share:.0f} %); a sign of a quaternion read in the wrong "
-                              "order (w,x,y,z vs x,y,z,w: declare the folder's order in assets/datasets/csv_formats.toml; "
-                              "acrobatic = true for a clip that does turn over)")
+        raise MotionFileError(
+            f"{src}: frame {f + first}: field root_quat: pelvis upside down in {100 * share:.0f} % of the "
+            f"frames (limit {100 * cfg.max_inverted_share:.0f} %); a sign of a quaternion read in the wrong "
+            "order (w,x,y,z vs x,y,z,w: declare the folder's order in assets/datasets/csv_formats.toml; "
+            "acrobatic = true for a clip that does turn over)"
+        )
     speed = np.linalg.norm(np.diff(clip.root_pos, axis=0), axis=1) * clip.fps
     if len(speed) and speed.max() > cfg.max_root_speed_m_s:
         f = int(np.argmax(speed > cfg.max_root_speed_m_s))
-        raise MotionFileError(f"{src}: frame {f + 1 + first}: field root_pos: root speed {speed[f]:.3g} m/s "
-                              f"(limit {cfg.max_root_speed_m_s:g} m/s at {clip.fps:g} fps; frame rate or units?)")
+        raise MotionFileError(
+            f"{src}: frame {f + 1 + first}: field root_pos: root speed {speed[f]:.3g} m/s "
+            f"(limit {cfg.max_root_speed_m_s:g} m/s at {clip.fps:g} fps; frame rate or units?)"
+        )
     jspeed = np.abs(np.diff(clip.joint_pos, axis=0)) * clip.fps
     if jspeed.size and jspeed.max() > cfg.max_joint_speed_rad_s:
         f = int(np.argmax((jspeed > cfg.max_joint_speed_rad_s).any(axis=1)))
         j = int(np.argmax(jspeed[f]))
         name = clip.joint_names[j] if clip.joint_names else f"joint {j}"
-        raise MotionFileError(f"{src}: frame {f + 1 + first}: field joint_pos: {name} moves {jspeed[f, j]:.3g} rad/s "
-                              f"(limit {cfg.max_joint_speed_rad_s:g} rad/s at {clip.fps:g} fps)")
+        raise MotionFileError(
+            f"{src}: frame {f + 1 + first}: field joint_pos: {name} moves {jspeed[f, j]:.3g} rad/s "
+            f"(limit {cfg.max_joint_speed_rad_s:g} rad/s at {clip.fps:g} fps)"
+        )

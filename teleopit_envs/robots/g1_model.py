@@ -169,9 +169,21 @@ def build_g1_spec(cfg: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
 
     # Sensors: the XML's pelvis IMU (imu_ang_vel, imu_lin_vel, imu_lin_acc) plus a torso IMU.
-    spec.add_sensor(name="torso_ang_vel", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=g1.TORSO_IMU_SITE)
-    spec.add_sensor(name="torso_lin_vel", type=mujoco.mjtSensor.mjSENS_VELOCIMETER, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=g1.TORSO_IMU_SITE)
-    spec.add_sensor(name="torso_lin_acc", type=mujoco.mjtSensor.mjSENS_ACCELEROMETER, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=g1.TORSO_IMU_SITE)
+    spec.add_sensor(
+        name="torso_ang_vel", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=g1.TORSO_IMU_SITE
+    )
+    spec.add_sensor(
+        name="torso_lin_vel",
+        type=mujoco.mjtSensor.mjSENS_VELOCIMETER,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname=g1.TORSO_IMU_SITE,
+    )
+    spec.add_sensor(
+        name="torso_lin_acc",
+        type=mujoco.mjtSensor.mjSENS_ACCELEROMETER,
+        objtype=mujoco.mjtObj.mjOBJ_SITE,
+        objname=g1.TORSO_IMU_SITE,
+    )
 
     if cfg.floor:
         _add_floor(spec)
@@ -179,14 +191,23 @@ def build_g1_spec(cfg: SceneConfig = SceneConfig()) -> mujoco.MjSpec:
 
 
 def _add_floor(spec: mujoco.MjSpec) -> None:
-    tex = spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                           rgb1=[0.25, 0.3, 0.35], rgb2=[0.35, 0.4, 0.45], width=256, height=256)
+    tex = spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.25, 0.3, 0.35],
+        rgb2=[0.35, 0.4, 0.45],
+        width=256,
+        height=256,
+    )
     mat = spec.add_material(name="grid", texrepeat=[8, 8], reflectance=0.0)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
     floor = spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], material="grid")
     floor.condim = 3
     floor.contype, floor.conaffinity = 2, 1
-    spec.worldbody.add_light(name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=0)
+    spec.worldbody.add_light(
+        name="sun", pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, castshadow=0
+    )
 
 
 def build_g1_model(cfg: SceneConfig = SceneConfig()) -> mujoco.MjModel:

@@ -18,8 +18,9 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.tracking.contract import Actuation
 
 
-def pd_torque(target_q: np.ndarray, joint_pos: np.ndarray, joint_vel: np.ndarray, kp: np.ndarray, kd: np.ndarray,
-              torque_limit: np.ndarray) -> np.ndarray:
+def pd_torque(
+    target_q: np.ndarray, joint_pos: np.ndarray, joint_vel: np.ndarray, kp: np.ndarray, kd: np.ndarray, torque_limit: np.ndarray
+) -> np.ndarray:
     """(N, 29) tau = clip(Kp (q* - q) - Kd qdot, -tau_max, tau_max) (zero target velocity)."""
     tau = kp * (target_q - joint_pos) - kd * joint_vel
     return np.clip(tau, -torque_limit, torque_limit)

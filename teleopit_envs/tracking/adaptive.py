@@ -58,7 +58,9 @@ class AdaptiveStartSampler:
         k = np.clip(np.floor(np.asarray(time_s, dtype=float) / self.cfg.bin_s).astype(int), 0, self.nbins[clip] - 1)
         return self.offsets[clip] + k
 
-    def record(self, failed_clip: np.ndarray, failed_time: np.ndarray, started_clip: np.ndarray, started_time: np.ndarray) -> None:
+    def record(
+        self, failed_clip: np.ndarray, failed_time: np.ndarray, started_clip: np.ndarray, started_time: np.ndarray
+    ) -> None:
         """One update: decay, then count failures and starts (empty arrays allowed)."""
         self.failures *= self.cfg.decay
         self.visits *= self.cfg.decay
@@ -76,8 +78,8 @@ class AdaptiveStartSampler:
         total, weight = rate.copy(), np.ones_like(rate)
         for k in range(1, c.kernel_bins):  # a bin also inherits the failure rate of the bins k after it, same clip
             same_clip = np.roll(self.clip_of_bin, -k) == self.clip_of_bin
-            total += np.where(same_clip, c.lam ** k * np.roll(rate, -k), 0.0)
-            weight += np.where(same_clip, c.lam ** k, 0.0)
+            total += np.where(same_clip, c.lam**k * np.roll(rate, -k), 0.0)
+            weight += np.where(same_clip, c.lam**k, 0.0)
         smooth = total / weight  # a weighted mean: a uniform rate stays uniform
         p_fail = smooth * self.len_of_bin
         p_len = self.len_of_bin
@@ -110,7 +112,9 @@ class VectorAdaptiveStart(VectorWrapper):
         if seed is not None:
             self.rng = np.random.default_rng([int(np.atleast_1d(seed)[0]), 2])
         mask = np.asarray(options.get("reset_mask", np.ones(n, bool)), dtype=bool)
-        clip = np.array(options["clip"], dtype=np.int64).reshape(-1) if options.get("clip") is not None else np.full(n, -1, np.int64)
+        clip = (
+            np.array(options["clip"], dtype=np.int64).reshape(-1) if options.get("clip") is not None else np.full(n, -1, np.int64)
+        )
         time = np.array(options["time"], dtype=float).reshape(-1) if options.get("time") is not None else np.full(n, -1.0)
         clip, time = np.broadcast_to(clip, (n,)).copy(), np.broadcast_to(time, (n,)).copy()
         open_ = mask & (clip < 0)

@@ -50,8 +50,9 @@ class ContractMismatchError(ValueError):
     def __init__(self, field: str, expected: Any, got: Any, where: str = ""):
         self.field, self.expected, self.got = field, expected, got
         at = f" ({where})" if where else ""
-        super().__init__(f"policy contract field {field!r}: the policy expects {_short(expected)}, "
-                         f"the setup provides {_short(got)}{at}")
+        super().__init__(
+            f"policy contract field {field!r}: the policy expects {_short(expected)}, the setup provides {_short(got)}{at}"
+        )
 
 
 def _short(value: Any) -> str:
@@ -99,7 +100,9 @@ class Actuation:
 
     def target(self, action: np.ndarray) -> np.ndarray:
         """PD targets q* = q_default + scale * clip(a, -c, c) (broadcasts over leading axes)."""
-        return np.asarray(self.default_joint_pos) + np.asarray(self.action_scale) * np.clip(action, -self.action_clip, self.action_clip)
+        return np.asarray(self.default_joint_pos) + np.asarray(self.action_scale) * np.clip(
+            action, -self.action_clip, self.action_clip
+        )
 
 
 @dataclass(frozen=True)
@@ -158,12 +161,14 @@ class PolicyContract:
         if self.history_length < 0:
             raise ContractMismatchError("history_length", ">= 0", self.history_length, "malformed contract")
         if not (self.physics_dt > 0 and self.control_dt > 0):
-            raise ContractMismatchError("control_dt", "> 0 (and physics_dt > 0)", (self.control_dt, self.physics_dt),
-                                        "malformed contract")
+            raise ContractMismatchError(
+                "control_dt", "> 0 (and physics_dt > 0)", (self.control_dt, self.physics_dt), "malformed contract"
+            )
         ratio = self.control_dt / self.physics_dt
         if abs(ratio - round(ratio)) > 1e-6:
-            raise ContractMismatchError("control_dt", f"a multiple of physics_dt {self.physics_dt}", self.control_dt,
-                                        "malformed contract")
+            raise ContractMismatchError(
+                "control_dt", f"a multiple of physics_dt {self.physics_dt}", self.control_dt, "malformed contract"
+            )
         if self.version != CONTRACT_VERSION:
             raise ContractMismatchError("version", CONTRACT_VERSION, self.version, "contract written by another version")
         object.__setattr__(self, "reference_quantities", tuple(self.reference_quantities))
@@ -192,11 +197,18 @@ class PolicyContract:
             act = dict(d["actuation"])
             act_fields = {f.name for f in dataclasses.fields(Actuation)}
             if set(act) - act_fields:
-                raise ContractMismatchError(f"actuation.{min(set(act) - act_fields)}", f"one of {sorted(act_fields)}",
-                                            "an unknown key", where)
-            return PolicyContract(**{**d, "actuation": Actuation(**act), "robot": RobotModel(**d["robot"]),
-                                     "reference_quantities": tuple(d["reference_quantities"]),
-                                     "reference_time_offsets_steps": tuple(d.get("reference_time_offsets_steps", (0,)))})
+                raise ContractMismatchError(
+                    f"actuation.{min(set(act) - act_fields)}", f"one of {sorted(act_fields)}", "an unknown key", where
+                )
+            return PolicyContract(
+                **{
+                    **d,
+                    "actuation": Actuation(**act),
+                    "robot": RobotModel(**d["robot"]),
+                    "reference_quantities": tuple(d["reference_quantities"]),
+                    "reference_time_offsets_steps": tuple(d.get("reference_time_offsets_steps", (0,))),
+                }
+            )
         except KeyError as exc:
             raise ContractMismatchError(str(exc.args[0]), "present", "missing", where or "contract") from None
         except TypeError as exc:
@@ -234,15 +246,21 @@ def robot_xml_sha256(name: str) -> str:
 
 
 # ----------------------------------------------------------------------------- ours
-PAPER_REFERENCE_QUANTITIES = ("joint_pos", "joint_vel", "anchor_pos_w.z", "anchor_quat_w", "anchor_lin_vel_w",
-                              "anchor_ang_vel_w")
+PAPER_REFERENCE_QUANTITIES = ("joint_pos", "joint_vel", "anchor_pos_w.z", "anchor_quat_w", "anchor_lin_vel_w", "anchor_ang_vel_w")
 
 
 def paper_actuation() -> Actuation:
     """The paper's actuation (mjlab position PD from the motor armature, :mod:`g1_constants`)."""
-    return Actuation(kind="position_actuator", kp=g1.kp_array(), kd=g1.kd_array(), torque_limit=g1.effort_limit_array(),
-                     default_joint_pos=g1.default_joint_pos(), action_scale=g1.action_scale_array(),
-                     action_clip=g1.ACTION_CLIP, armature=None)
+    return Actuation(
+        kind="position_actuator",
+        kp=g1.kp_array(),
+        kd=g1.kd_array(),
+        torque_limit=g1.effort_limit_array(),
+        default_joint_pos=g1.default_joint_pos(),
+        action_scale=g1.action_scale_array(),
+        action_clip=g1.ACTION_CLIP,
+        armature=None,
+    )
 
 
 def paper_contract(xml_sha256: str | None = None, history_length: int = 10, name: str = "g1track") -> PolicyContract:
@@ -255,10 +273,17 @@ def paper_contract(xml_sha256: str | None = None, history_length: int = 10, name
     from teleopit_envs.tracking.observations import POLICY_DIM
 
     return PolicyContract(
-        observation="teleopit_g1track", obs_dim=POLICY_DIM, history_length=history_length,
-        history_order="oldest_first_with_current", control_dt=0.02, physics_dt=0.005, actuation=paper_actuation(),
+        observation="teleopit_g1track",
+        obs_dim=POLICY_DIM,
+        history_length=history_length,
+        history_order="oldest_first_with_current",
+        control_dt=0.02,
+        physics_dt=0.005,
+        actuation=paper_actuation(),
         robot=RobotModel("g1_mjlab", xml_sha256 or robot_xml_sha256("g1_mjlab")),
-        reference_quantities=PAPER_REFERENCE_QUANTITIES, reference_time_offsets_steps=(0,), name=name,
+        reference_quantities=PAPER_REFERENCE_QUANTITIES,
+        reference_time_offsets_steps=(0,),
+        name=name,
     )
 
 
@@ -286,16 +311,28 @@ def cfg_from_contract(contract: PolicyContract, base: Any = None, **overrides: A
     cfg = (base or G1TrackCfg()).replace(**overrides) if overrides else (base or G1TrackCfg())
     model = cfg.model if cfg.model in CFG_MODELS[contract.robot.name] else CFG_MODELS[contract.robot.name][0]
     actuation = None if _is_paper_actuation(contract.actuation) else contract.actuation
-    cfg = cfg.replace(control_dt=contract.control_dt, physics_dt=contract.physics_dt, history_length=max(1, contract.history_length),
-                      action_clip=contract.actuation.action_clip, actuation=actuation, model=model)
+    cfg = cfg.replace(
+        control_dt=contract.control_dt,
+        physics_dt=contract.physics_dt,
+        history_length=max(1, contract.history_length),
+        action_clip=contract.actuation.action_clip,
+        actuation=actuation,
+        model=model,
+    )
     check_cfg(contract, cfg)
     return cfg
 
 
 def _is_paper_actuation(a: Actuation) -> bool:
     p = paper_actuation()
-    return a.kind == p.kind and all(np.allclose(getattr(a, f), getattr(p, f), rtol=_REL_TOL, atol=0.0)
-                                    for f in ("kp", "kd", "torque_limit", "default_joint_pos", "action_scale")) and a.armature is None
+    return (
+        a.kind == p.kind
+        and all(
+            np.allclose(getattr(a, f), getattr(p, f), rtol=_REL_TOL, atol=0.0)
+            for f in ("kp", "kd", "torque_limit", "default_joint_pos", "action_scale")
+        )
+        and a.armature is None
+    )
 
 
 def check_cfg(contract: PolicyContract, cfg: Any, where: str = "tracking env") -> None:
@@ -303,15 +340,31 @@ def check_cfg(contract: PolicyContract, cfg: Any, where: str = "tracking env") -
     if cfg.model not in CFG_MODELS[contract.robot.name]:
         raise ContractMismatchError("robot.name", contract.robot.name, f"G1TrackCfg.model={cfg.model!r}", where)
     actuation = cfg.actuation if cfg.actuation is not None else paper_actuation()
-    check_setup(contract, where=where, control_dt=cfg.control_dt, physics_dt=cfg.physics_dt,
-                history_length=cfg.history_length if contract.history_length else 0, actuation=actuation,
-                robot_xml_sha256=robot_xml_sha256(contract.robot.name))
+    check_setup(
+        contract,
+        where=where,
+        control_dt=cfg.control_dt,
+        physics_dt=cfg.physics_dt,
+        history_length=cfg.history_length if contract.history_length else 0,
+        actuation=actuation,
+        robot_xml_sha256=robot_xml_sha256(contract.robot.name),
+    )
 
 
-def check_setup(contract: PolicyContract, where: str = "", *, observation: str | None = None, obs_dim: int | None = None,
-                history_length: int | None = None, history_order: str | None = None, control_dt: float | None = None,
-                physics_dt: float | None = None, actuation: Actuation | None = None, robot_xml_sha256: str | None = None,
-                reference_quantities: tuple[str, ...] | None = None) -> None:
+def check_setup(
+    contract: PolicyContract,
+    where: str = "",
+    *,
+    observation: str | None = None,
+    obs_dim: int | None = None,
+    history_length: int | None = None,
+    history_order: str | None = None,
+    control_dt: float | None = None,
+    physics_dt: float | None = None,
+    actuation: Actuation | None = None,
+    robot_xml_sha256: str | None = None,
+    reference_quantities: tuple[str, ...] | None = None,
+) -> None:
     """Compare what a consumer provides (``None`` = not checked) with the contract.
 
     Raises:
@@ -325,8 +378,12 @@ def check_setup(contract: PolicyContract, where: str = "", *, observation: str |
         if got is not None and not np.isclose(got, getattr(contract, field), rtol=1e-6, atol=0.0):
             raise ContractMismatchError(field, getattr(contract, field), got, where)
     if robot_xml_sha256 is not None and robot_xml_sha256 != contract.robot.xml_sha256:
-        raise ContractMismatchError("robot.xml_sha256", contract.robot.xml_sha256, robot_xml_sha256,
-                                    f"{where}; {contract.robot.name} source XML: {_xml_where(contract.robot.name)}")
+        raise ContractMismatchError(
+            "robot.xml_sha256",
+            contract.robot.xml_sha256,
+            robot_xml_sha256,
+            f"{where}; {contract.robot.name} source XML: {_xml_where(contract.robot.name)}",
+        )
     if reference_quantities is not None:
         missing = [q for q in contract.reference_quantities if q not in reference_quantities]
         if missing:

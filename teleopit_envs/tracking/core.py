@@ -51,7 +51,9 @@ class TrackingCore:
         self.cfg = cfg
         self.clips = clips
         self.library = MotionLibrary(clips, fps=1.0 / cfg.control_dt)
-        self.model = build_tracking_model(SceneConfig(timestep=cfg.physics_dt, visual_meshes=cfg.visual_meshes), cfg.model, cfg.actuation)
+        self.model = build_tracking_model(
+            SceneConfig(timestep=cfg.physics_dt, visual_meshes=cfg.visual_meshes), cfg.model, cfg.actuation
+        )
         self.idx = G1Indices.from_model(self.model)
         # persistent: one MjData per simulation, so the stage computed after a step (mjSTAGE_VEL, which makes
         # positions, velocities and sensors current) is reused by the next step instead of recomputed.
@@ -136,10 +138,17 @@ class TrackingCore:
         lin = cvel[..., 3:] + qm.cross(ang, xpos - com)
         qpos, qvel, sensors = rows(self.qpos), rows(self.qvel), rows(self.sensordata)
         return RobotState(
-            joint_pos=qpos[:, self._qadr], joint_vel=qvel[:, self._dadr],
-            body_pos_w=xpos, body_quat_w=np.take(rows(self.xquat), bodies, axis=1), body_lin_vel_w=lin, body_ang_vel_w=ang,
-            base_lin_vel_b=sensors[:, self._velocimeter].copy(), base_ang_vel_b=sensors[:, self._gyro].copy(),
-            pelvis_quat_w=qpos[:, 3:7].copy(), last_action=rows(self.last_action).copy(), default_joint_pos=rows(self.default_q).copy(),
+            joint_pos=qpos[:, self._qadr],
+            joint_vel=qvel[:, self._dadr],
+            body_pos_w=xpos,
+            body_quat_w=np.take(rows(self.xquat), bodies, axis=1),
+            body_lin_vel_w=lin,
+            body_ang_vel_w=ang,
+            base_lin_vel_b=sensors[:, self._velocimeter].copy(),
+            base_ang_vel_b=sensors[:, self._gyro].copy(),
+            pelvis_quat_w=qpos[:, 3:7].copy(),
+            last_action=rows(self.last_action).copy(),
+            default_joint_pos=rows(self.default_q).copy(),
         )
 
     def reference(self, ids: np.ndarray | None = None) -> ReferenceFrame:
@@ -151,8 +160,9 @@ class TrackingCore:
         return self.frame * self.cfg.control_dt
 
     # ------------------------------------------------------------------ reset
-    def reset(self, ids: np.ndarray, clip: np.ndarray | None = None, time: np.ndarray | None = None,
-              initial: bool = False) -> None:
+    def reset(
+        self, ids: np.ndarray, clip: np.ndarray | None = None, time: np.ndarray | None = None, initial: bool = False
+    ) -> None:
         """Reset simulations ``ids`` to the reference state (at ``clip``/``time`` where given, entries < 0 = sample)."""
         ids = np.asarray(ids, dtype=np.int64)
         train, rcfg, dt = self.train, self.cfg.randomization, self.cfg.control_dt
@@ -205,8 +215,7 @@ class TrackingCore:
             self._inertia[ids[:, None], pi] = self._nominal_inertia[pi] * scale[..., None]
         self.default_q[ids] = self.nominal_default_q + np.array([d.default_joint_offset for d in draws])
 
-    def _set_reference_states(self, ids: np.ndarray, c: np.ndarray, f: np.ndarray,
-                              states: list[dr.StateDraw | None]) -> None:
+    def _set_reference_states(self, ids: np.ndarray, c: np.ndarray, f: np.ndarray, states: list[dr.StateDraw | None]) -> None:
         """Put simulations ``ids`` at the reference state of clip ``c`` frame ``f``, perturbed by ``states`` (None: none)."""
         lib = self.library
         f = np.minimum(np.maximum(f, 0), lib.num_frames[c] - 1)
@@ -217,7 +226,9 @@ class TrackingCore:
         v = np.zeros((n, self.model.nv))
         q[:, :3] = lib.root_pos[g] + p.root_pos
         q[:, 3:7] = dr.perturb_root_quat(lib.root_quat[g], p.root_rpy)
-        q[:, self._qadr] = np.clip(lib.joint_pos[g] + p.joint_pos, self.soft_lower, self.soft_upper) if self.train else lib.joint_pos[g]
+        q[:, self._qadr] = (
+            np.clip(lib.joint_pos[g] + p.joint_pos, self.soft_lower, self.soft_upper) if self.train else lib.joint_pos[g]
+        )
         v[:, :3] = lib.root_lin_vel[g] + p.root_lin_vel
         v[:, 3:6] = qm.apply_inverse(q[:, 3:7], lib.root_ang_vel[g] + p.root_ang_vel)  # free-joint angular velocity is local
         v[:, self._dadr] = lib.joint_vel[g]
@@ -241,8 +252,9 @@ class TrackingCore:
         self.target_q = g1.action_to_target(action, self.default_q, self.scale, cfg.action_clip)
         if self.torque_pd:
             for _ in range(cfg.decimation):
-                self.ctrl[:, self._act] = pd_torque(self.target_q, self.qpos[:, self._qadr], self.qvel[:, self._dadr],
-                                                    self._kp, self._kd, self._torque_limit)
+                self.ctrl[:, self._act] = pd_torque(
+                    self.target_q, self.qpos[:, self._qadr], self.qvel[:, self._dadr], self._kp, self._kd, self._torque_limit
+                )
                 self.batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
         else:
             self.ctrl[:, self._act] = self.target_q
@@ -394,7 +406,8 @@ class TrackingCore:
 
     def infos(self, result: StepResult | None = None) -> dict[str, np.ndarray]:
         info = {
-            "clip_index": self.clip.copy(), "clip_time": self.time_s().astype(np.float64),
+            "clip_index": self.clip.copy(),
+            "clip_time": self.time_s().astype(np.float64),
             "episode_step": self.episode_step.copy(),
         }
         if result is not None:

@@ -62,8 +62,14 @@ class G1TrackEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
     termination_causes = CAUSES
 
-    def __init__(self, motions: str | list[MotionClip] | None = None, split: str = "train", cfg: G1TrackCfg | None = None,
-                 render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self,
+        motions: str | list[MotionClip] | None = None,
+        split: str = "train",
+        cfg: G1TrackCfg | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         self.cfg = resolve_cfg(cfg, overrides)
         self._clips = load_motions(motions, split)
         self.core = TrackingCore(1, self.cfg, self._clips)
@@ -83,7 +89,9 @@ class G1TrackEnv(gym.Env):
         options = options or {}
         clip = options.get("clip")
         time = options.get("time")
-        self.core.reset(np.array([0]), None if clip is None else np.array([int(clip)]), None if time is None else np.array([float(time)]))
+        self.core.reset(
+            np.array([0]), None if clip is None else np.array([int(clip)]), None if time is None else np.array([float(time)])
+        )
         return self._obs(), self._info(None)
 
     def step(self, action):
@@ -125,11 +133,29 @@ class G1TrackEnv(gym.Env):
 
     def __getstate__(self):
         core = self.core
-        return {"args": self._init_args, "qpos": core.qpos.copy(), "qvel": core.qvel.copy(), "ctrl": core.ctrl.copy(),
-                "warmstart": core._warmstart.copy(), "rngs": [r.bit_generator.state for r in core.rngs],
-                "mdp": {k: getattr(core, k).copy() for k in ("clip", "frame", "episode_step", "action", "last_action",
-                                                          "default_q", "push_countdown", "_noise_buf", "_noise_used")},
-                "draws": core.model_draws}
+        return {
+            "args": self._init_args,
+            "qpos": core.qpos.copy(),
+            "qvel": core.qvel.copy(),
+            "ctrl": core.ctrl.copy(),
+            "warmstart": core._warmstart.copy(),
+            "rngs": [r.bit_generator.state for r in core.rngs],
+            "mdp": {
+                k: getattr(core, k).copy()
+                for k in (
+                    "clip",
+                    "frame",
+                    "episode_step",
+                    "action",
+                    "last_action",
+                    "default_q",
+                    "push_countdown",
+                    "_noise_buf",
+                    "_noise_used",
+                )
+            },
+            "draws": core.model_draws,
+        }
 
     def __setstate__(self, state):
         motions, split, cfg, render_mode = state["args"]

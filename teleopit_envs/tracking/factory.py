@@ -23,7 +23,9 @@ def make_g1track(history: bool = True, rewind: bool = True, cfg: G1TrackCfg | No
     return env
 
 
-def make_g1track_vector(num_envs: int = 1, history: bool = True, rewind: bool = True, cfg: G1TrackCfg | None = None, **kwargs: Any):
+def make_g1track_vector(
+    num_envs: int = 1, history: bool = True, rewind: bool = True, cfg: G1TrackCfg | None = None, **kwargs: Any
+):
     """The batched env with the same wrappers in their vector form (plus adaptive start sampling if enabled)."""
     cfg = resolve_cfg(cfg, {k: kwargs.pop(k) for k in list(kwargs) if k not in ("motions", "split", "render_mode")})
     if not rewind:

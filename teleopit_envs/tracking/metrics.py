@@ -45,8 +45,13 @@ def heading_frame_positions(body_pos_w: np.ndarray, anchor_pos_w: np.ndarray, an
     return qm.apply_inverse(heading[:, None], body_pos_w - origin[:, None])
 
 
-def mpjpe(robot_body_pos_w: np.ndarray, robot_anchor_quat_w: np.ndarray, ref_body_pos_w: np.ndarray,
-          ref_anchor_quat_w: np.ndarray, anchor_index: int = ANCHOR_INDEX) -> np.ndarray:
+def mpjpe(
+    robot_body_pos_w: np.ndarray,
+    robot_anchor_quat_w: np.ndarray,
+    ref_body_pos_w: np.ndarray,
+    ref_anchor_quat_w: np.ndarray,
+    anchor_index: int = ANCHOR_INDEX,
+) -> np.ndarray:
     """Mean per-joint (tracked link) position error after heading alignment.
 
     MPJPE = (1/B) sum_b ||p_h,b - p_h,b_ref||, p_h from :func:`heading_frame_positions` with each set's own root.
@@ -76,8 +81,9 @@ def root_ori_error(anchor_quat_w: np.ndarray, ref_anchor_quat_w: np.ndarray) -> 
     return qm.geodesic_angle(anchor_quat_w, ref_anchor_quat_w)
 
 
-def root_lin_vel_error_b(anchor_quat_w: np.ndarray, anchor_lin_vel_w: np.ndarray, ref_anchor_quat_w: np.ndarray,
-                         ref_anchor_lin_vel_w: np.ndarray) -> np.ndarray:
+def root_lin_vel_error_b(
+    anchor_quat_w: np.ndarray, anchor_lin_vel_w: np.ndarray, ref_anchor_quat_w: np.ndarray, ref_anchor_lin_vel_w: np.ndarray
+) -> np.ndarray:
     """||R(q_a)^T v_a - R(q_a_ref)^T v_a_ref|| (N,) in m/s: each root velocity in its own body frame."""
     v_b = qm.apply_inverse(anchor_quat_w, anchor_lin_vel_w)
     v_ref_b = qm.apply_inverse(ref_anchor_quat_w, ref_anchor_lin_vel_w)
@@ -90,8 +96,9 @@ def step_metrics(robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray
         "mpjpe_m": mpjpe(robot.body_pos_w, robot.anchor_quat_w, ref.body_pos_w, ref.anchor_quat_w),
         "root_pos_m": root_pos_error(robot.anchor_pos_w, ref.anchor_pos_w),
         "root_ori_rad": root_ori_error(robot.anchor_quat_w, ref.anchor_quat_w),
-        "root_vel_mps": root_lin_vel_error_b(robot.anchor_quat_w, robot.body_lin_vel_w[:, ANCHOR_INDEX],
-                                             ref.anchor_quat_w, ref.anchor_lin_vel_w),
+        "root_vel_mps": root_lin_vel_error_b(
+            robot.anchor_quat_w, robot.body_lin_vel_w[:, ANCHOR_INDEX], ref.anchor_quat_w, ref.anchor_lin_vel_w
+        ),
     }
 
 

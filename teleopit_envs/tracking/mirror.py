@@ -49,17 +49,18 @@ QUAT_SIGN = np.array([1.0, -1.0, 1.0, -1.0])  # (w, x, y, z)
 ROT6D_SIGN = np.array([S_DIAG[i] * S_DIAG[j] for i in range(3) for j in range(2)])
 
 #: Each G1 joint's hinge axis in its body frame, as in ``g1_mjlab.xml`` (the tests compare with the model).
-JOINT_AXES: dict[str, str] = {n: ("y" if ("pitch" in n or "knee" in n or "elbow" in n) else "x" if "roll" in n else "z")
-                              for n in g1.JOINT_NAMES}
+JOINT_AXES: dict[str, str] = {
+    n: ("y" if ("pitch" in n or "knee" in n or "elbow" in n) else "x" if "roll" in n else "z") for n in g1.JOINT_NAMES
+}
 _AXIS_SIGN = {"x": -1.0, "y": 1.0, "z": -1.0}  # -a^T S a
 
 
 def partner_name(name: str) -> str:
     """The mirror partner of a joint or body name (``left_*`` <-> ``right_*``; others are their own)."""
     if name.startswith("left_"):
-        return "right_" + name[len("left_"):]
+        return "right_" + name[len("left_") :]
     if name.startswith("right_"):
-        return "left_" + name[len("right_"):]
+        return "left_" + name[len("right_") :]
     return name
 
 
@@ -110,8 +111,10 @@ class SignedPermutation:
 
             key = (x.device, x.dtype)
             if key not in self._torch:
-                self._torch[key] = (torch.as_tensor(self.perm, device=x.device),
-                                    torch.as_tensor(self.sign, dtype=x.dtype, device=x.device))
+                self._torch[key] = (
+                    torch.as_tensor(self.perm, device=x.device),
+                    torch.as_tensor(self.sign, dtype=x.dtype, device=x.device),
+                )
             perm, sign = self._torch[key]
             if x.shape[-1] != self.dim:
                 raise ValueError(f"{self.name}: last axis is {x.shape[-1]}, expected {self.dim}")
@@ -202,8 +205,12 @@ def _like(x, sign: np.ndarray):
 
 #: The G1 free-base layout: qpos = pelvis pos 3, quat 4, 29 joints; qvel = world lin vel 3, local ang vel 3, 29.
 NQ, NV = 7 + g1.NUM_JOINTS, 6 + g1.NUM_JOINTS
-QPOS_MIRROR = SignedPermutation(np.concatenate([np.arange(7), 7 + JOINT_PERM]), np.concatenate([POLAR_SIGN, QUAT_SIGN, JOINT_SIGN]), "qpos")
-QVEL_MIRROR = SignedPermutation(np.concatenate([np.arange(6), 6 + JOINT_PERM]), np.concatenate([POLAR_SIGN, AXIAL_SIGN, JOINT_SIGN]), "qvel")
+QPOS_MIRROR = SignedPermutation(
+    np.concatenate([np.arange(7), 7 + JOINT_PERM]), np.concatenate([POLAR_SIGN, QUAT_SIGN, JOINT_SIGN]), "qpos"
+)
+QVEL_MIRROR = SignedPermutation(
+    np.concatenate([np.arange(6), 6 + JOINT_PERM]), np.concatenate([POLAR_SIGN, AXIAL_SIGN, JOINT_SIGN]), "qvel"
+)
 
 
 def mirror_qpos(qpos):
@@ -219,24 +226,36 @@ def mirror_qvel(qvel):
 # ---------------------------------------------------------------------------------------------------------- observations
 #: How each observation term mirrors (by term name in ``observations.POLICY_TERMS`` / ``CRITIC_TERMS``).
 TERM_KINDS: dict[str, str] = {
-    "ref_joint_pos": "joint", "ref_joint_vel": "joint", "joint_pos_rel": "joint", "joint_vel": "joint",
+    "ref_joint_pos": "joint",
+    "ref_joint_vel": "joint",
+    "joint_pos_rel": "joint",
+    "joint_vel": "joint",
     "last_action": "action",
-    "ref_anchor_pos_b": "polar", "base_lin_vel": "polar", "projected_gravity": "polar",
-    "ref_anchor_lin_vel_b": "polar", "ref_projected_gravity": "polar",
-    "base_ang_vel": "axial", "ref_anchor_ang_vel_b": "axial",
+    "ref_anchor_pos_b": "polar",
+    "base_lin_vel": "polar",
+    "projected_gravity": "polar",
+    "ref_anchor_lin_vel_b": "polar",
+    "ref_projected_gravity": "polar",
+    "base_ang_vel": "axial",
+    "ref_anchor_ang_vel_b": "axial",
     "ref_anchor_ori_b": "rot6d",
     "ref_anchor_height": "scalar",
-    "robot_body_pos_b": "body_polar", "robot_body_ori_b": "body_rot6d",
+    "robot_body_pos_b": "body_polar",
+    "robot_body_ori_b": "body_rot6d",
 }
 
 
 def _term_map(kind: str, size: int) -> tuple[np.ndarray, np.ndarray]:
     ident = lambda block: (np.arange(len(block)), block)
     maps = {
-        "joint": lambda: (JOINT_PERM, JOINT_SIGN), "action": lambda: (ACTION_MIRROR.perm, ACTION_MIRROR.sign),
-        "polar": lambda: ident(POLAR_SIGN), "axial": lambda: ident(AXIAL_SIGN), "rot6d": lambda: ident(ROT6D_SIGN),
+        "joint": lambda: (JOINT_PERM, JOINT_SIGN),
+        "action": lambda: (ACTION_MIRROR.perm, ACTION_MIRROR.sign),
+        "polar": lambda: ident(POLAR_SIGN),
+        "axial": lambda: ident(AXIAL_SIGN),
+        "rot6d": lambda: ident(ROT6D_SIGN),
         "scalar": lambda: ident(np.ones(1)),
-        "body_polar": lambda: _tile(BODY_PERM, POLAR_SIGN), "body_rot6d": lambda: _tile(BODY_PERM, ROT6D_SIGN),
+        "body_polar": lambda: _tile(BODY_PERM, POLAR_SIGN),
+        "body_rot6d": lambda: _tile(BODY_PERM, ROT6D_SIGN),
     }
     perm, sign = maps[kind]()
     if len(perm) != size:
@@ -281,7 +300,10 @@ mirror_critic_history = mirror_critic_obs
 
 #: Observation-dict key -> map (the env's keys; histories have the frame axis before the channel axis).
 OBS_KEY_MIRRORS: dict[str, SignedPermutation] = {
-    "policy": POLICY_MIRROR, "policy_history": POLICY_MIRROR, "critic": CRITIC_MIRROR, "critic_history": CRITIC_MIRROR,
+    "policy": POLICY_MIRROR,
+    "policy_history": POLICY_MIRROR,
+    "critic": CRITIC_MIRROR,
+    "critic_history": CRITIC_MIRROR,
 }
 
 
@@ -305,11 +327,16 @@ def mirror_robot_state(r):
     from teleopit_envs.tracking.state import RobotState
 
     return RobotState(
-        joint_pos=mirror_joint_pos(r.joint_pos), joint_vel=mirror_joint_vel(r.joint_vel),
-        body_pos_w=mirror_vector(mirror_bodies(r.body_pos_w)), body_quat_w=mirror_quat(mirror_bodies(r.body_quat_w)),
-        body_lin_vel_w=mirror_vector(mirror_bodies(r.body_lin_vel_w)), body_ang_vel_w=mirror_axial(mirror_bodies(r.body_ang_vel_w)),
-        base_lin_vel_b=mirror_vector(r.base_lin_vel_b), base_ang_vel_b=mirror_axial(r.base_ang_vel_b),
-        pelvis_quat_w=mirror_quat(r.pelvis_quat_w), last_action=mirror_action(r.last_action),
+        joint_pos=mirror_joint_pos(r.joint_pos),
+        joint_vel=mirror_joint_vel(r.joint_vel),
+        body_pos_w=mirror_vector(mirror_bodies(r.body_pos_w)),
+        body_quat_w=mirror_quat(mirror_bodies(r.body_quat_w)),
+        body_lin_vel_w=mirror_vector(mirror_bodies(r.body_lin_vel_w)),
+        body_ang_vel_w=mirror_axial(mirror_bodies(r.body_ang_vel_w)),
+        base_lin_vel_b=mirror_vector(r.base_lin_vel_b),
+        base_ang_vel_b=mirror_axial(r.base_ang_vel_b),
+        pelvis_quat_w=mirror_quat(r.pelvis_quat_w),
+        last_action=mirror_action(r.last_action),
         default_joint_pos=mirror_joint_pos(r.default_joint_pos),
     )
 
@@ -319,9 +346,12 @@ def mirror_reference_frame(f):
     from teleopit_envs.tracking.state import ReferenceFrame
 
     return ReferenceFrame(
-        joint_pos=mirror_joint_pos(f.joint_pos), joint_vel=mirror_joint_vel(f.joint_vel),
-        body_pos_w=mirror_vector(mirror_bodies(f.body_pos_w)), body_quat_w=mirror_quat(mirror_bodies(f.body_quat_w)),
-        body_lin_vel_w=mirror_vector(mirror_bodies(f.body_lin_vel_w)), body_ang_vel_w=mirror_axial(mirror_bodies(f.body_ang_vel_w)),
+        joint_pos=mirror_joint_pos(f.joint_pos),
+        joint_vel=mirror_joint_vel(f.joint_vel),
+        body_pos_w=mirror_vector(mirror_bodies(f.body_pos_w)),
+        body_quat_w=mirror_quat(mirror_bodies(f.body_quat_w)),
+        body_lin_vel_w=mirror_vector(mirror_bodies(f.body_lin_vel_w)),
+        body_ang_vel_w=mirror_axial(mirror_bodies(f.body_ang_vel_w)),
     )
 
 
@@ -380,15 +410,25 @@ def model_asymmetries(model, tol: float = 1e-9) -> dict[str, float]:
             continue
         o_body = model.body(partner_name(body)).id
         cands = [h for h in collide if model.geom_bodyid[h] == o_body and model.geom_type[h] == model.geom_type[g]]
-        errs = [max(np.abs(S_DIAG * model.geom_pos[g] - model.geom_pos[h]).max(),
-                    qdiff(QUAT_SIGN * model.geom_quat[g], model.geom_quat[h]), np.abs(model.geom_size[g] - model.geom_size[h]).max())
-                for h in cands]
+        errs = [
+            max(
+                np.abs(S_DIAG * model.geom_pos[g] - model.geom_pos[h]).max(),
+                qdiff(QUAT_SIGN * model.geom_quat[g], model.geom_quat[h]),
+                np.abs(model.geom_size[g] - model.geom_size[h]).max(),
+            )
+            for h in cands
+        ]
         note(f"geom {model.geom(g).name or g}", min(errs) if errs else np.inf)
     for k in range(model.nsite):
         name = model.site(k).name
         if name.startswith("right_"):
             continue
         o = model.site(partner_name(name)).id
-        note(f"site {name}", max(np.abs(S_DIAG * model.site_pos[k] - model.site_pos[o]).max(),
-                                 qdiff(QUAT_SIGN * model.site_quat[k], model.site_quat[o])))
+        note(
+            f"site {name}",
+            max(
+                np.abs(S_DIAG * model.site_pos[k] - model.site_pos[o]).max(),
+                qdiff(QUAT_SIGN * model.site_quat[k], model.site_quat[o]),
+            ),
+        )
     return out

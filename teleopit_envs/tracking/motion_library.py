@@ -47,8 +47,14 @@ class MotionLibrary:
     def frame(self, clip: np.ndarray, frame: np.ndarray) -> ReferenceFrame:
         """The reference at (clip, frame) for each env (frame clamped to the clip)."""
         g = self.global_index(np.asarray(clip), np.asarray(frame))
-        return ReferenceFrame(self.joint_pos[g], self.joint_vel[g], self.body_pos_w[g], self.body_quat_w[g],
-                              self.body_lin_vel_w[g], self.body_ang_vel_w[g])
+        return ReferenceFrame(
+            self.joint_pos[g],
+            self.joint_vel[g],
+            self.body_pos_w[g],
+            self.body_quat_w[g],
+            self.body_lin_vel_w[g],
+            self.body_ang_vel_w[g],
+        )
 
     def sample_clip_and_time(self, rng: np.random.Generator) -> tuple[int, float]:
         """A clip with probability proportional to its duration, and a uniform time inside it."""

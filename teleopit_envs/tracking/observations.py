@@ -154,7 +154,9 @@ def noise_scale(noise: NoiseCfg, terms=POLICY_TERMS) -> np.ndarray:
 
 def compute(terms, robot: RobotState, ref: ReferenceFrame) -> np.ndarray:
     """Concatenate ``terms`` into (N, D) float32."""
-    return np.concatenate([fn(robot, ref).reshape(robot.joint_pos.shape[0], -1) for _, fn, _, _ in terms], axis=1).astype(np.float32)
+    return np.concatenate([fn(robot, ref).reshape(robot.joint_pos.shape[0], -1) for _, fn, _, _ in terms], axis=1).astype(
+        np.float32
+    )
 
 
 _POLICY_SCALE: dict[NoiseCfg, np.ndarray] = {}
@@ -177,21 +179,38 @@ def all_terms(r: RobotState, f: ReferenceFrame) -> dict[str, np.ndarray]:
     n = r.joint_pos.shape[0]
     anchor_q, anchor_p = r.anchor_quat_w, r.anchor_pos_w
     # Vectors into the robot anchor frame: ref anchor position, ref anchor lin / ang velocity, the 14 bodies.
-    vec = np.concatenate(((f.anchor_pos_w - anchor_p)[:, None], f.anchor_lin_vel_w[:, None], f.anchor_ang_vel_w[:, None],
-                          r.body_pos_w - anchor_p[:, None]), axis=1)
+    vec = np.concatenate(
+        (
+            (f.anchor_pos_w - anchor_p)[:, None],
+            f.anchor_lin_vel_w[:, None],
+            f.anchor_ang_vel_w[:, None],
+            r.body_pos_w - anchor_p[:, None],
+        ),
+        axis=1,
+    )
     rot = qm.apply_inverse(anchor_q[:, None], vec)
     # Orientations relative to the robot anchor: the ref anchor, then the 14 bodies.
-    six = qm.to_6d(qm.multiply(qm.conjugate(anchor_q)[:, None],
-                               np.concatenate((f.anchor_quat_w[:, None], r.body_quat_w), axis=1)))
+    six = qm.to_6d(
+        qm.multiply(qm.conjugate(anchor_q)[:, None], np.concatenate((f.anchor_quat_w[:, None], r.body_quat_w), axis=1))
+    )
     grav = qm.gravity_in_frame(np.stack((r.pelvis_quat_w, f.anchor_quat_w), axis=1))
     return {
-        "ref_joint_pos": f.joint_pos, "ref_joint_vel": f.joint_vel,
-        "ref_anchor_pos_b": rot[:, 0], "ref_anchor_ori_b": six[:, 0],
-        "robot_body_pos_b": rot[:, 3:].reshape(n, -1), "robot_body_ori_b": six[:, 1:].reshape(n, -1),
-        "base_lin_vel": r.base_lin_vel_b, "base_ang_vel": r.base_ang_vel_b,
-        "joint_pos_rel": r.joint_pos - r.default_joint_pos, "joint_vel": r.joint_vel, "last_action": r.last_action,
-        "projected_gravity": grav[:, 0], "ref_anchor_lin_vel_b": rot[:, 1], "ref_anchor_ang_vel_b": rot[:, 2],
-        "ref_projected_gravity": grav[:, 1], "ref_anchor_height": f.anchor_pos_w[:, 2:3],
+        "ref_joint_pos": f.joint_pos,
+        "ref_joint_vel": f.joint_vel,
+        "ref_anchor_pos_b": rot[:, 0],
+        "ref_anchor_ori_b": six[:, 0],
+        "robot_body_pos_b": rot[:, 3:].reshape(n, -1),
+        "robot_body_ori_b": six[:, 1:].reshape(n, -1),
+        "base_lin_vel": r.base_lin_vel_b,
+        "base_ang_vel": r.base_ang_vel_b,
+        "joint_pos_rel": r.joint_pos - r.default_joint_pos,
+        "joint_vel": r.joint_vel,
+        "last_action": r.last_action,
+        "projected_gravity": grav[:, 0],
+        "ref_anchor_lin_vel_b": rot[:, 1],
+        "ref_anchor_ang_vel_b": rot[:, 2],
+        "ref_projected_gravity": grav[:, 1],
+        "ref_anchor_height": f.anchor_pos_w[:, 2:3],
     }
 
 
@@ -211,8 +230,9 @@ def add_noise(clean: np.ndarray, noise_unit: np.ndarray | None, noise: NoiseCfg 
     return clean.copy()
 
 
-def policy_observation(robot: RobotState, ref: ReferenceFrame, noise_unit: np.ndarray | None = None,
-                       noise: NoiseCfg | None = None) -> np.ndarray:
+def policy_observation(
+    robot: RobotState, ref: ReferenceFrame, noise_unit: np.ndarray | None = None, noise: NoiseCfg | None = None
+) -> np.ndarray:
     """The actor observation (N, 167); ``noise_unit`` (N, 167) uniform in [-1, 1] times the noise widths."""
     obs = compute(POLICY_TERMS, robot, ref)
     if noise_unit is not None and noise is not None:

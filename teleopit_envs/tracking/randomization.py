@@ -28,7 +28,9 @@ def draw_model(rng: np.random.Generator, cfg: RandomizationCfg, num_joints: int 
     return ModelDraw(
         foot_friction=float(rng.uniform(*cfg.friction)),
         torso_com_offset=rng.uniform(-1.0, 1.0, 3) * np.asarray(cfg.torso_com_offset),
-        pseudo_inertia_alpha=rng.uniform(cfg.pseudo_inertia_alpha[0], cfg.pseudo_inertia_alpha[1], len(cfg.pseudo_inertia_bodies)),
+        pseudo_inertia_alpha=rng.uniform(
+            cfg.pseudo_inertia_alpha[0], cfg.pseudo_inertia_alpha[1], len(cfg.pseudo_inertia_bodies)
+        ),
         default_joint_offset=rng.uniform(-cfg.default_joint_offset, cfg.default_joint_offset, num_joints),
     )
 
@@ -56,8 +58,13 @@ class StateDraw:
 
 def draw_state(rng: np.random.Generator, cfg: ResetCfg, num_joints: int = 29) -> StateDraw:
     u = lambda r: rng.uniform(-1.0, 1.0, len(r)) * np.asarray(r)
-    return StateDraw(u(cfg.root_pos), u(cfg.root_rpy), u(cfg.root_lin_vel), u(cfg.root_ang_vel),
-                     rng.uniform(-cfg.joint_pos, cfg.joint_pos, num_joints))
+    return StateDraw(
+        u(cfg.root_pos),
+        u(cfg.root_rpy),
+        u(cfg.root_lin_vel),
+        u(cfg.root_ang_vel),
+        rng.uniform(-cfg.joint_pos, cfg.joint_pos, num_joints),
+    )
 
 
 def zero_state(num_joints: int = 29) -> StateDraw:
@@ -67,7 +74,12 @@ def zero_state(num_joints: int = 29) -> StateDraw:
 
 def stack_states(states: list[StateDraw]) -> StateDraw:
     """Several draws as one with a leading batch axis (k, ...)."""
-    return StateDraw(*(np.array([getattr(s, f) for s in states]) for f in ("root_pos", "root_rpy", "root_lin_vel", "root_ang_vel", "joint_pos")))
+    return StateDraw(
+        *(
+            np.array([getattr(s, f) for s in states])
+            for f in ("root_pos", "root_rpy", "root_lin_vel", "root_ang_vel", "joint_pos")
+        )
+    )
 
 
 def perturb_root_quat(quat_wxyz: np.ndarray, rpy: np.ndarray) -> np.ndarray:

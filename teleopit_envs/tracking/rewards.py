@@ -96,8 +96,19 @@ def wrist_palm_error(robot: RobotState, ref: ReferenceFrame, reanchored=None) ->
     return np.mean(np.sum(err**2, axis=-1), axis=-1)
 
 
-TRACKING_ERRORS = ("anchor_pos", "anchor_ori", "anchor_lin_vel", "anchor_ang_vel", "body_pos", "body_ori", "body_lin_vel",
-                   "body_ang_vel", "joint_pos", "joint_vel", "wrist_palm")
+TRACKING_ERRORS = (
+    "anchor_pos",
+    "anchor_ori",
+    "anchor_lin_vel",
+    "anchor_ang_vel",
+    "body_pos",
+    "body_ori",
+    "body_lin_vel",
+    "body_ang_vel",
+    "joint_pos",
+    "joint_vel",
+    "wrist_palm",
+)
 
 
 def tracking_errors(robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndarray]:
@@ -112,22 +123,39 @@ def tracking_errors(robot: RobotState, ref: ReferenceFrame) -> dict[str, np.ndar
     palm_q = np.concatenate((quat[:, hands], robot.body_quat_w[:, hands]), axis=1)  # (N, 4, 4): reanchored, robot
     palm_p = np.concatenate((pos[:, hands], robot.body_pos_w[:, hands]), axis=1) + qm.apply(palm_q, _PALM_OFFSETS_2)
     a = ANCHOR_INDEX
-    diff = np.concatenate((
-        (ref.anchor_pos_w - robot.anchor_pos_w)[:, None], (ref.anchor_lin_vel_w - robot.body_lin_vel_w[:, a])[:, None],
-        (ref.anchor_ang_vel_w - robot.body_ang_vel_w[:, a])[:, None], pos - robot.body_pos_w,
-        ref.body_lin_vel_w - robot.body_lin_vel_w, ref.body_ang_vel_w - robot.body_ang_vel_w, palm_p[:, :2] - palm_p[:, 2:],
-    ), axis=1)
+    diff = np.concatenate(
+        (
+            (ref.anchor_pos_w - robot.anchor_pos_w)[:, None],
+            (ref.anchor_lin_vel_w - robot.body_lin_vel_w[:, a])[:, None],
+            (ref.anchor_ang_vel_w - robot.body_ang_vel_w[:, a])[:, None],
+            pos - robot.body_pos_w,
+            ref.body_lin_vel_w - robot.body_lin_vel_w,
+            ref.body_ang_vel_w - robot.body_ang_vel_w,
+            palm_p[:, :2] - palm_p[:, 2:],
+        ),
+        axis=1,
+    )
     d2 = diff**2
-    sq = d2[..., 0] + d2[..., 1] + d2[..., 2]  # (N, 3 + 3 * 14 + 2): np.sum(d2, axis=-1)'s sequential sum, without its slow short-axis loop
+    sq = (
+        d2[..., 0] + d2[..., 1] + d2[..., 2]
+    )  # (N, 3 + 3 * 14 + 2): np.sum(d2, axis=-1)'s sequential sum, without its slow short-axis loop
     nb = robot.body_pos_w.shape[1]
     b0, b1, b2, b3 = 3, 3 + nb, 3 + 2 * nb, 3 + 3 * nb
-    angle = qm.geodesic_angle(np.concatenate((ref.anchor_quat_w[:, None], quat), axis=1),
-                              np.concatenate((robot.anchor_quat_w[:, None], robot.body_quat_w), axis=1))
+    angle = qm.geodesic_angle(
+        np.concatenate((ref.anchor_quat_w[:, None], quat), axis=1),
+        np.concatenate((robot.anchor_quat_w[:, None], robot.body_quat_w), axis=1),
+    )
     return {
-        "anchor_pos": sq[:, 0], "anchor_ori": angle[:, 0] ** 2, "anchor_lin_vel": sq[:, 1], "anchor_ang_vel": sq[:, 2],
-        "body_pos": np.mean(sq[:, b0:b1], axis=-1), "body_ori": np.mean(angle[:, 1:] ** 2, axis=-1),
-        "body_lin_vel": np.mean(sq[:, b1:b2], axis=-1), "body_ang_vel": np.mean(sq[:, b2:b3], axis=-1),
-        "joint_pos": joint_pos_error(robot, ref), "joint_vel": joint_vel_error(robot, ref),
+        "anchor_pos": sq[:, 0],
+        "anchor_ori": angle[:, 0] ** 2,
+        "anchor_lin_vel": sq[:, 1],
+        "anchor_ang_vel": sq[:, 2],
+        "body_pos": np.mean(sq[:, b0:b1], axis=-1),
+        "body_ori": np.mean(angle[:, 1:] ** 2, axis=-1),
+        "body_lin_vel": np.mean(sq[:, b1:b2], axis=-1),
+        "body_ang_vel": np.mean(sq[:, b2:b3], axis=-1),
+        "joint_pos": joint_pos_error(robot, ref),
+        "joint_vel": joint_vel_error(robot, ref),
         "wrist_palm": np.mean(sq[:, b3:], axis=-1),
     }
 

@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def rewind_decision(rng: np.random.Generator, terminated: bool, truncated: bool, clip: int, failure_time_s: float,
-                    keep_prob: float = 0.8, rewind_s: tuple[float, float] = (0.5, 1.5)) -> tuple[int | None, float | None]:
+def rewind_decision(
+    rng: np.random.Generator,
+    terminated: bool,
+    truncated: bool,
+    clip: int,
+    failure_time_s: float,
+    keep_prob: float = 0.8,
+    rewind_s: tuple[float, float] = (0.5, 1.5),
+) -> tuple[int | None, float | None]:
     """Where the next episode starts after this one ended.
 
     After a terminated (not truncated) episode, with probability ``keep_prob`` restart the same clip at a

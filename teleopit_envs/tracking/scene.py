@@ -36,8 +36,15 @@ def build_tracking_spec(cfg: SceneConfig = SceneConfig(), model: str = "default"
         raise ValueError(f"unknown tracking model {model!r}; expected 'default', 'with-hands' or 'twist2-xml'")
     apply_actuation(spec, actuation)
     # found (bit 0) + force (bit 1), reduce = maxforce (2), SELF_CONTACT_SLOTS slots.
-    spec.add_sensor(name=SELF_CONTACT_SENSOR, type=mujoco.mjtSensor.mjSENS_CONTACT, objtype=mujoco.mjtObj.mjOBJ_XBODY,
-                    objname="pelvis", reftype=mujoco.mjtObj.mjOBJ_XBODY, refname="pelvis", intprm=[3, 2, SELF_CONTACT_SLOTS])
+    spec.add_sensor(
+        name=SELF_CONTACT_SENSOR,
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=mujoco.mjtObj.mjOBJ_XBODY,
+        objname="pelvis",
+        reftype=mujoco.mjtObj.mjOBJ_XBODY,
+        refname="pelvis",
+        intprm=[3, 2, SELF_CONTACT_SLOTS],
+    )
     return spec
 
 
@@ -46,9 +53,12 @@ def _twist2_spec(cfg: SceneConfig) -> mujoco.MjSpec:
 
     spec = mujoco.MjSpec.from_file(str(robot_xml_path("twist2_g1_sim2sim_29dof")))
     spec.option.timestep = cfg.timestep
-    spec.add_sensor(name="imu_ang_vel", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu_in_pelvis")
-    spec.add_sensor(name="imu_lin_vel", type=mujoco.mjtSensor.mjSENS_VELOCIMETER, objtype=mujoco.mjtObj.mjOBJ_SITE,
-                    objname="imu_in_pelvis")
+    spec.add_sensor(
+        name="imu_ang_vel", type=mujoco.mjtSensor.mjSENS_GYRO, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu_in_pelvis"
+    )
+    spec.add_sensor(
+        name="imu_lin_vel", type=mujoco.mjtSensor.mjSENS_VELOCIMETER, objtype=mujoco.mjtObj.mjOBJ_SITE, objname="imu_in_pelvis"
+    )
     return spec
 
 

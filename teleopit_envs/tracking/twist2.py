@@ -67,8 +67,9 @@ def mimic_frame(ref: ReferenceFrame) -> np.ndarray:
     quat = ref.body_quat_w[:, ROOT_INDEX]
     lin_b = qm.apply_inverse(quat, ref.body_lin_vel_w[:, ROOT_INDEX])
     ang_b = qm.apply_inverse(quat, ref.body_ang_vel_w[:, ROOT_INDEX])
-    return np.concatenate([lin_b[:, :2], ref.body_pos_w[:, ROOT_INDEX, 2:3], roll_pitch(quat), ang_b[:, 2:3], ref.joint_pos],
-                          axis=1)
+    return np.concatenate(
+        [lin_b[:, :2], ref.body_pos_w[:, ROOT_INDEX, 2:3], roll_pitch(quat), ang_b[:, 2:3], ref.joint_pos], axis=1
+    )
 
 
 def proprio_frame(robot: RobotState, default_joint_pos: np.ndarray, last_action_raw: np.ndarray) -> np.ndarray:
@@ -82,8 +83,16 @@ def proprio_frame(robot: RobotState, default_joint_pos: np.ndarray, last_action_
     joint_vel = robot.joint_vel * JOINT_VEL_SCALE
     joint_vel = joint_vel.copy()
     joint_vel[:, list(ZEROED_JOINT_VEL)] = 0.0
-    return np.concatenate([ANG_VEL_SCALE * robot.base_ang_vel_b, roll_pitch(robot.pelvis_quat_w),
-                           robot.joint_pos - default_joint_pos, joint_vel, last_action_raw], axis=1)
+    return np.concatenate(
+        [
+            ANG_VEL_SCALE * robot.base_ang_vel_b,
+            roll_pitch(robot.pelvis_quat_w),
+            robot.joint_pos - default_joint_pos,
+            joint_vel,
+            last_action_raw,
+        ],
+        axis=1,
+    )
 
 
 def initial_history(frame: np.ndarray, length: int = HISTORY_LENGTH) -> np.ndarray:
@@ -131,8 +140,9 @@ class Twist2Observation:
         else:
             self.fresh[np.asarray(ids)] = True
 
-    def __call__(self, robot: RobotState, ref_current: ReferenceFrame, ref_future: ReferenceFrame,
-                 last_action_raw: np.ndarray) -> np.ndarray:
+    def __call__(
+        self, robot: RobotState, ref_current: ReferenceFrame, ref_future: ReferenceFrame, last_action_raw: np.ndarray
+    ) -> np.ndarray:
         """(N, 1432).
 
         Args:
@@ -158,8 +168,12 @@ def _per_joint(legs: tuple[float, ...], waist: tuple[float, ...], arm: tuple[flo
 
 
 #: Default pose (rad, model order); shoulder roll +0.4 left, -0.4 right.
-DEFAULT_POSE = (-0.2, 0.0, 0.0, 0.4, -0.2, 0.0) * 2 + (0.0, 0.0, 0.0) + (0.0, 0.4, 0.0, 1.2, 0.0, 0.0, 0.0) + (
-    0.0, -0.4, 0.0, 1.2, 0.0, 0.0, 0.0)
+DEFAULT_POSE = (
+    (-0.2, 0.0, 0.0, 0.4, -0.2, 0.0) * 2
+    + (0.0, 0.0, 0.0)
+    + (0.0, 0.4, 0.0, 1.2, 0.0, 0.0, 0.0)
+    + (0.0, -0.4, 0.0, 1.2, 0.0, 0.0, 0.0)
+)
 ACTION_SCALE = 0.5
 ACTION_CLIP = 10.0  # training: clip_actions 5.0 / action_scale 0.5
 KP_TRAIN = _per_joint((100.0, 100.0, 100.0, 150.0, 40.0, 40.0), (150.0,) * 3, (40.0,) * 7)
@@ -167,8 +181,9 @@ KD_TRAIN = _per_joint((2.0, 2.0, 2.0, 4.0, 2.0, 2.0), (4.0,) * 3, (5.0,) * 7)
 #: Training torque clip = 0.9 x URDF effort.
 TORQUE_LIMIT_TRAIN = _per_joint((79.2, 125.1, 79.2, 125.1, 45.0, 45.0), (79.2, 45.0, 45.0), (22.5,) * 5 + (4.5, 4.5))
 #: Training armature (Isaac Gym, from the URDF): wrists and waist pitch non-zero, unlike the shipped XML's.
-ARMATURE_TRAIN = _per_joint((0.0103, 0.0251, 0.0103, 0.0251, 0.003597, 0.003597), (0.0103, 0.0103, 0.0103),
-                            (0.003597,) * 5 + (0.00425, 0.00425))
+ARMATURE_TRAIN = _per_joint(
+    (0.0103, 0.0251, 0.0103, 0.0251, 0.003597, 0.003597), (0.0103, 0.0103, 0.0103), (0.003597,) * 5 + (0.00425, 0.00425)
+)
 #: TWIST2's MuJoCo sim2sim script: wrist kp 4 / kd 0.2 (the shipped XML has zero wrist armature), clip = kp.
 KP_SIM2SIM = _per_joint((100.0, 100.0, 100.0, 150.0, 40.0, 40.0), (150.0,) * 3, (40.0,) * 4 + (4.0,) * 3)
 KD_SIM2SIM = _per_joint((2.0, 2.0, 2.0, 4.0, 2.0, 2.0), (4.0,) * 3, (5.0,) * 4 + (0.2,) * 3)
@@ -185,12 +200,27 @@ def _contract(robot: str, sha: str, kp: tuple, kd: tuple, limit: tuple, armature
     from teleopit_envs.tracking.contract import Actuation, PolicyContract, RobotModel
 
     return PolicyContract(
-        observation="twist2", obs_dim=OBS_DIM, history_length=HISTORY_LENGTH, history_order="oldest_first_without_current",
-        control_dt=CONTROL_DT, physics_dt=PHYSICS_DT,
-        actuation=Actuation(kind="torque_pd", kp=kp, kd=kd, torque_limit=limit, default_joint_pos=DEFAULT_POSE,
-                            action_scale=(ACTION_SCALE,) * NUM_JOINTS, action_clip=ACTION_CLIP, armature=armature),
-        robot=RobotModel(robot, sha), reference_quantities=REFERENCE_QUANTITIES, reference_time_offsets_steps=(1, 0),
-        history_fill="first_frame", name="twist2",
+        observation="twist2",
+        obs_dim=OBS_DIM,
+        history_length=HISTORY_LENGTH,
+        history_order="oldest_first_without_current",
+        control_dt=CONTROL_DT,
+        physics_dt=PHYSICS_DT,
+        actuation=Actuation(
+            kind="torque_pd",
+            kp=kp,
+            kd=kd,
+            torque_limit=limit,
+            default_joint_pos=DEFAULT_POSE,
+            action_scale=(ACTION_SCALE,) * NUM_JOINTS,
+            action_clip=ACTION_CLIP,
+            armature=armature,
+        ),
+        robot=RobotModel(robot, sha),
+        reference_quantities=REFERENCE_QUANTITIES,
+        reference_time_offsets_steps=(1, 0),
+        history_fill="first_frame",
+        name="twist2",
     )
 
 

@@ -28,8 +28,15 @@ class G1TrackVectorEnv(VectorEnv):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50, "autoreset_mode": AutoresetMode.DISABLED}
     termination_causes = CAUSES
 
-    def __init__(self, num_envs: int, motions: str | list[MotionClip] | None = None, split: str = "train",
-                 cfg: G1TrackCfg | None = None, render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self,
+        num_envs: int,
+        motions: str | list[MotionClip] | None = None,
+        split: str = "train",
+        cfg: G1TrackCfg | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         self.cfg = resolve_cfg(cfg, overrides)
         self.num_envs = int(num_envs)
         self._clips = load_motions(motions, split)
@@ -103,8 +110,10 @@ class VectorHistoryObservation(VectorWrapper):
 
     def _histories(self) -> dict[str, np.ndarray]:
         h = self._head
-        return {"policy_history": np.concatenate((self._policy[:, h:], self._policy[:, :h]), axis=1),
-                "critic_history": np.concatenate((self._critic[:, h:], self._critic[:, :h]), axis=1)}
+        return {
+            "policy_history": np.concatenate((self._policy[:, h:], self._policy[:, :h]), axis=1),
+            "critic_history": np.concatenate((self._critic[:, h:], self._critic[:, :h]), axis=1),
+        }
 
     def _update(self, obs: dict[str, np.ndarray], mask: np.ndarray | None) -> dict[str, np.ndarray]:
         """Push the current frame into the histories; ``mask`` = envs just reset (None = a step: all envs)."""

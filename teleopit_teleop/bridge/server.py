@@ -236,7 +236,9 @@ class BridgeServer:
         self.validator = TrackingValidator(self.config.plausibility)
         self.clock = HeadsetClock()
         self.drops = DropLog(log, on_report=lambda reason, line: self._event("dropped", line))
-        self.refusals = DropLog(log, on_report=lambda reason, line: self._event(reason, line), verb="closed", noun="connection(s)")
+        self.refusals = DropLog(
+            log, on_report=lambda reason, line: self._event(reason, line), verb="closed", noun="connection(s)"
+        )
         self.camera_requested = False
 
     # lifecycle ---------------------------------------------------------------
@@ -266,7 +268,9 @@ class BridgeServer:
             # listening on one address: announce that one only (a headset elsewhere could not connect)
             only = cfg.advertise_ip or (None if cfg.host in ("", "0.0.0.0") else cfg.host)
             try:
-                self._discovery = DiscoveryBroadcaster.for_bridge(self.address[1], cfg.discovery_port, cfg.discovery_period_s, only)
+                self._discovery = DiscoveryBroadcaster.for_bridge(
+                    self.address[1], cfg.discovery_port, cfg.discovery_period_s, only
+                )
             except ValueError:
                 self.stop()
                 raise
@@ -476,7 +480,9 @@ class BridgeServer:
                 client.operator = True
         if kind == "refused":
             assert current is not None
-            self._refuse(client, f"operator {current.name()} holds the bridge (the operator's own serial or --takeover replaces it)")
+            self._refuse(
+                client, f"operator {current.name()} holds the bridge (the operator's own serial or --takeover replaces it)"
+            )
             return
         if old is not None:
             self._count("clients_replaced")

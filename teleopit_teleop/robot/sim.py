@@ -39,8 +39,9 @@ class SimRobot(RobotLink):
         period_s: The link period with ``torque_pd`` actuation (``period_s / physics_dt`` physics steps per :meth:`step`).
     """
 
-    def __init__(self, hand: str | None = "linkerhand_l6_right", physics_dt: float = 0.005, actuation=None,
-                 period_s: float = 0.005) -> None:
+    def __init__(
+        self, hand: str | None = "linkerhand_l6_right", physics_dt: float = 0.005, actuation=None, period_s: float = 0.005
+    ) -> None:
         from teleopit_envs.tracking.actuation import apply_actuation
 
         self.torque_pd = actuation is not None and actuation.kind == "torque_pd"
@@ -128,8 +129,14 @@ class SimRobot(RobotLink):
 
             m, d, idx = self.model, self.data, self.idx
             for _ in range(self.substeps):
-                d.ctrl[self._body_act] = pd_torque(self.target_q, d.qpos[idx.qpos_adr], d.qvel[idx.dof_adr],
-                                                   self._kp * self.kp_scale, self._kd, self._torque_limit)
+                d.ctrl[self._body_act] = pd_torque(
+                    self.target_q,
+                    d.qpos[idx.qpos_adr],
+                    d.qvel[idx.dof_adr],
+                    self._kp * self.kp_scale,
+                    self._kd,
+                    self._torque_limit,
+                )
                 mujoco.mj_step(m, d)
 
     def read(self) -> RobotMeasurement:

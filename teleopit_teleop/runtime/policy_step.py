@@ -22,8 +22,18 @@ from teleopit_envs.tracking.contract import PolicyContract, paper_contract
 from teleopit_envs.tracking.state import ReferenceFrame, RobotState
 
 #: What the reference processor's frames hold (every contract's reference quantities must be among them).
-PROCESSOR_QUANTITIES = ("joint_pos", "joint_vel", "anchor_pos_w.z", "anchor_quat_w", "anchor_lin_vel_w", "anchor_ang_vel_w",
-                        "root_pos_w.z", "root_quat_w", "root_lin_vel_w", "root_ang_vel_w")
+PROCESSOR_QUANTITIES = (
+    "joint_pos",
+    "joint_vel",
+    "anchor_pos_w.z",
+    "anchor_quat_w",
+    "anchor_lin_vel_w",
+    "anchor_ang_vel_w",
+    "root_pos_w.z",
+    "root_quat_w",
+    "root_lin_vel_w",
+    "root_ang_vel_w",
+)
 
 
 class PaperPolicyStep:

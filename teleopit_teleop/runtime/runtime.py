@@ -166,8 +166,10 @@ def load_policy(path: str, robot: str = "sim"):
     p = Path(path)
     if is_twist2_name(path) or p.suffix == ".onnx":
         if path == "twist2-xml":
-            raise TeleopError("--policy twist2-xml is TWIST2 on its own MuJoCo model, a benchmark check only; "
-                              "the teleop sim is our G1 (g1_mjlab with hands): use --policy twist2")
+            raise TeleopError(
+                "--policy twist2-xml is TWIST2 on its own MuJoCo model, a benchmark check only; "
+                "the teleop sim is our G1 (g1_mjlab with hands): use --policy twist2"
+            )
         try:
             return load_any(path)
         except Exception as exc:
@@ -219,14 +221,20 @@ class TeleopRuntime:
         contract = getattr(self.policy, "contract", None)
         if contract is not None and contract.actuation.kind == "torque_pd":
             if self.config.robot == "g1":
-                raise TeleopError(f"--policy {self.config.policy}: its contract's actuation is torque PD at "
-                                  f"{1 / contract.physics_dt:g} Hz (TWIST2); the real-G1 link sends position PD "
-                                  "targets: not supported, run it with --robot sim")
+                raise TeleopError(
+                    f"--policy {self.config.policy}: its contract's actuation is torque PD at "
+                    f"{1 / contract.physics_dt:g} Hz (TWIST2); the real-G1 link sends position PD "
+                    "targets: not supported, run it with --robot sim"
+                )
             if self.config.robot == "sim":
                 from teleopit_teleop.robot.sim import SimRobot
 
-                return SimRobot(self.config.hand, physics_dt=contract.physics_dt, actuation=contract.actuation,
-                                period_s=1.0 / self.config.robot_hz)
+                return SimRobot(
+                    self.config.hand,
+                    physics_dt=contract.physics_dt,
+                    actuation=contract.actuation,
+                    period_s=1.0 / self.config.robot_hz,
+                )
         try:
             if self.config.robot == "g1":
                 return make_robot("g1", self.config.hand, net_iface=self.config.net_iface, domain_id=self.config.dds_domain)
@@ -253,7 +261,9 @@ class TeleopRuntime:
             actuation = self.robot.actuation if self.robot.actuation is not None else paper_actuation()
             kw.update(physics_dt=self.robot.physics_dt, actuation=actuation)
             if contract.robot.name != "g1_mjlab":
-                raise TeleopError(str(ContractMismatchError("robot.name", contract.robot.name, "g1_mjlab (the teleop sim G1)", where)))
+                raise TeleopError(
+                    str(ContractMismatchError("robot.name", contract.robot.name, "g1_mjlab (the teleop sim G1)", where))
+                )
             if contract.robot.xml_sha256 != "unchecked":
                 kw["robot_xml_sha256"] = robot_xml_sha256("g1_mjlab")
         try:

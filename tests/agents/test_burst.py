@@ -14,8 +14,10 @@ from teleopit_envs.robots.g1_model import drop_visual_meshes
 
 def test_pack_without_wheels(tmp_path, data_root):
     spec = tmp_path / "spec.toml"
-    spec.write_text('[splits.train]\nclips = [\n  { file = "motions/g1_twist2_pico_pkl/0807_yanjie_walk_001.pkl", range = [0.0, 0.5] },\n'
-                    '  { file = "motions/g1_kimodo_csv/output_wave.csv" },\n]\n')
+    spec.write_text(
+        '[splits.train]\nclips = [\n  { file = "motions/g1_twist2_pico_pkl/0807_yanjie_walk_001.pkl", range = [0.0, 0.5] },\n'
+        '  { file = "motions/g1_kimodo_csv/output_wave.csv" },\n]\n'
+    )
     ckpt = tmp_path / "ck.pt"
     torch.save({"iteration": 7}, ckpt)
     out = tmp_path / "burst"

@@ -16,9 +16,15 @@ from teleopit_envs.tracking.mirror import mirror_action, mirror_critic_obs, mirr
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
-    cfg = dataclasses.replace(preset("cpu"), motions="builtin", num_envs=8, env_threads=1, torch_threads=1,
-                              network=NetworkCfg((64, 64), (64, 64), (8, 8, 8), init_std=0.5),
-                              log_dir=str(tmp_path_factory.mktemp("run")))
+    cfg = dataclasses.replace(
+        preset("cpu"),
+        motions="builtin",
+        num_envs=8,
+        env_threads=1,
+        torch_threads=1,
+        network=NetworkCfg((64, 64), (64, 64), (8, 8, 8), init_std=0.5),
+        log_dir=str(tmp_path_factory.mktemp("run")),
+    )
     torch.manual_seed(0)
     env = ppo.make_env(cfg)
     env.set_seed(0)
@@ -32,14 +38,23 @@ def setup(tmp_path_factory):
         ppo.compute_values(cfg, critic, batch)
         GAE(gamma=0.99, lmbda=0.95, value_network=None, average_gae=False)(batch)
     tk = loss.tensor_keys
-    keys = [*ppo.policy_keys(cfg)[0], *ppo.policy_keys(cfg)[1], tk.action, tk.sample_log_prob, tk.advantage,
-            tk.value_target, tk.value, "loc", "scale"]
+    keys = [
+        *ppo.policy_keys(cfg)[0],
+        *ppo.policy_keys(cfg)[1],
+        tk.action,
+        tk.sample_log_prob,
+        tk.advantage,
+        tk.value_target,
+        tk.value,
+        "loc",
+        "scale",
+    ]
     flat = batch.select(*keys).reshape(-1)
     return cfg, actor, critic, tk, flat, mirrored_twin(flat, actor, critic, *ppo.policy_keys(cfg), tk)
 
 
 def test_inputs_are_mirrored_and_targets_copied(setup):
-    cfg, actor, critic, tk, flat, twin = setup
+    _cfg, _actor, _critic, tk, flat, twin = setup
     torch.testing.assert_close(twin.get("policy"), mirror_policy_obs(flat.get("policy")), rtol=0, atol=0)
     torch.testing.assert_close(twin.get("policy_history"), mirror_policy_history(flat.get("policy_history")), rtol=0, atol=0)
     torch.testing.assert_close(twin.get("critic"), mirror_critic_obs(flat.get("critic")), rtol=0, atol=0)
@@ -51,7 +66,7 @@ def test_inputs_are_mirrored_and_targets_copied(setup):
 
 
 def test_old_quantities_are_the_collecting_networks_at_the_mirrored_inputs(setup):
-    cfg, actor, critic, tk, flat, twin = setup
+    _cfg, actor, critic, tk, flat, twin = setup
     with torch.no_grad():
         loc, scale = actor(twin.get("policy"), twin.get("policy_history"))
         value = critic(twin.get("critic"), twin.get("critic_history"))
@@ -66,8 +81,9 @@ def test_old_quantities_are_the_collecting_networks_at_the_mirrored_inputs(setup
     with torch.no_grad():
         loc0, scale0 = actor(flat.get("policy"), flat.get("policy_history"))
         logp0 = Independent(Normal(loc0, scale0), 1).log_prob(flat.get(tk.action))
-    torch.testing.assert_close(flat.get(tk.sample_log_prob), logp0.reshape(flat.get(tk.sample_log_prob).shape),
-                               atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(
+        flat.get(tk.sample_log_prob), logp0.reshape(flat.get(tk.sample_log_prob).shape), atol=1e-5, rtol=1e-5
+    )
 
 
 def test_training_with_mirror_runs(setup, tmp_path):

@@ -14,10 +14,19 @@ from teleopit_agents.toy_env import TOY_ID, register_toy
 
 def toy_cfg(tmp_path, **kw):
     register_toy()
-    cfg = dataclasses.replace(preset("cpu"), env_id=TOY_ID, num_envs=32, env_threads=1, torch_threads=1,
-                              network=NetworkCfg((64, 64), (64, 64), (8, 8, 8), init_std=0.5),
-                              ppo=PPOCfg(lr_min=1e-4), reward_clip_min=None, log_dir=str(tmp_path / "run"),
-                              checkpoint_every=5, total_env_steps=10**7)
+    cfg = dataclasses.replace(
+        preset("cpu"),
+        env_id=TOY_ID,
+        num_envs=32,
+        env_threads=1,
+        torch_threads=1,
+        network=NetworkCfg((64, 64), (64, 64), (8, 8, 8), init_std=0.5),
+        ppo=PPOCfg(lr_min=1e-4),
+        reward_clip_min=None,
+        log_dir=str(tmp_path / "run"),
+        checkpoint_every=5,
+        total_env_steps=10**7,
+    )
     return dataclasses.replace(cfg, **kw)
 
 

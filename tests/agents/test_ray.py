@@ -18,8 +18,16 @@ os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
 
 
 def _cfg(tmp_path, **kw) -> TrainCfg:
-    cfg = TrainCfg(num_envs=8, motions="builtin", num_workers=2, collector="ray", env_threads=1, torch_threads=1,
-                   log_dir=str(tmp_path / "run"), checkpoint_every=1)
+    cfg = TrainCfg(
+        num_envs=8,
+        motions="builtin",
+        num_workers=2,
+        collector="ray",
+        env_threads=1,
+        torch_threads=1,
+        log_dir=str(tmp_path / "run"),
+        checkpoint_every=1,
+    )
     return dataclasses.replace(cfg, **kw)
 
 

@@ -81,7 +81,9 @@ def test_pt2_with_a_weight_marked_as_pickle_runs_nothing(tmp_path):
     cfg["config"][first]["use_pickle"] = True
     weight = cfg["config"][first]["path_name"]
     bad = tmp_path / "p.pt2"
-    rewrite_zip(src, bad, {"model_weights_config.json": json.dumps(cfg).encode(), f"data/weights/{weight}": torch_payload(marker)})
+    rewrite_zip(
+        src, bad, {"model_weights_config.json": json.dumps(cfg).encode(), f"data/weights/{weight}": torch_payload(marker)}
+    )
     with pytest.raises(UnsafePolicyFileError, match="stored as a pickle"):
         TrackingPolicy.load(bad)
     assert not marker.exists()
@@ -145,8 +147,10 @@ def test_checkpoint_loads_weights_only(tmp_path):
         export(bad, tmp_path / "out", formats=("torchscript",))
     assert not marker.exists()
     good = tmp_path / "good.pt"
-    torch.save({"rng": np.random.default_rng(0).bit_generator.state["state"]["state"], "w": torch.ones(2),
-                "a": np.arange(3.0), "n": 3}, good)
+    torch.save(
+        {"rng": np.random.default_rng(0).bit_generator.state["state"]["state"], "w": torch.ones(2), "a": np.arange(3.0), "n": 3},
+        good,
+    )
     assert load_checkpoint(good)["n"] == 3
 
 

@@ -25,22 +25,41 @@ def save_policy(path, value=0.0):
     return path
 
 
-@pytest.mark.parametrize("stem,expected", [("full_seed0", ("full", 0)), ("no_history_seed12", ("no_history", 12)),
-                                           ("NoHistory-seed1", ("no_history", 1)), ("no-rewind_seed3", ("no_rewind", 3)),
-                                           ("norewind_seed2", ("no_rewind", 2)), ("g1track", None), ("full_seedx", None),
-                                           ("full", None)])
+@pytest.mark.parametrize(
+    "stem,expected",
+    [
+        ("full_seed0", ("full", 0)),
+        ("no_history_seed12", ("no_history", 12)),
+        ("NoHistory-seed1", ("no_history", 1)),
+        ("no-rewind_seed3", ("no_rewind", 3)),
+        ("norewind_seed2", ("no_rewind", 2)),
+        ("g1track", None),
+        ("full_seedx", None),
+        ("full", None),
+    ],
+)
 def test_parse_name(stem, expected):
     assert ba.parse_name(stem) == expected
 
 
 def test_find_policies(tmp_path):
-    for name in ("full_seed1.pt", "full_seed0.pt", "full_seed0.pt2", "no_rewind_seed0.pt2", "nohistory_seed4.pt", "junk.pt",
-                 "full_seed2.json"):
+    for name in (
+        "full_seed1.pt",
+        "full_seed0.pt",
+        "full_seed0.pt2",
+        "no_rewind_seed0.pt2",
+        "nohistory_seed4.pt",
+        "junk.pt",
+        "full_seed2.json",
+    ):
         (tmp_path / name).write_bytes(b"")
     found = ba.find_policies(tmp_path)
     assert [(p.path.name, p.variant, p.seed) for p in found] == [
-        ("full_seed0.pt", "full", 0), ("full_seed1.pt", "full", 1), ("nohistory_seed4.pt", "no_history", 4),
-        ("no_rewind_seed0.pt2", "no_rewind", 0)]
+        ("full_seed0.pt", "full", 0),
+        ("full_seed1.pt", "full", 1),
+        ("nohistory_seed4.pt", "no_history", 4),
+        ("no_rewind_seed0.pt2", "no_rewind", 0),
+    ]
     assert ba.find_policies(tmp_path / "missing") == []
 
 
@@ -73,8 +92,27 @@ def test_end_to_end(tmp_path):
     save_policy(d / "full_seed1.pt", 0.3)
     save_policy(d / "no_history_seed0.pt", 0.0)
     out = tmp_path / "out"
-    rc = ba.main(["--dir", str(d), "--motions", "builtin", "--subset", "builtin", "--horizon", "1", "--stride", "20",
-                  "--max-windows", "2", "--out", str(out), "--no-progress", "--threads", "1"])
+    rc = ba.main(
+        [
+            "--dir",
+            str(d),
+            "--motions",
+            "builtin",
+            "--subset",
+            "builtin",
+            "--horizon",
+            "1",
+            "--stride",
+            "20",
+            "--max-windows",
+            "2",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--threads",
+            "1",
+        ]
+    )
     assert rc == 0
     doc = json.loads((out / "ablation.json").read_text())
     per, agg = doc["per_policy"]["builtin"], doc["subsets"]["builtin"]
@@ -90,8 +128,12 @@ def test_end_to_end(tmp_path):
 
 def test_budget_line():
     """Reads the keys ``teleopit export`` writes (env_steps, train_wall_s, train_cores, preset)."""
-    line = ba.budget_line([{"env_steps": 7.9e7, "preset": "cpu", "train_cores": 2, "train_wall_s": 100.0},
-                           {"env_steps": 3.95e7, "train_wall_s": 250.4}])
+    line = ba.budget_line(
+        [
+            {"env_steps": 7.9e7, "preset": "cpu", "train_cores": 2, "train_wall_s": 100.0},
+            {"env_steps": 3.95e7, "train_wall_s": 250.4},
+        ]
+    )
     assert "3.95e+07-7.9e+07 env-steps" in line and "(1.00% of the paper's at most)" in line
     assert "100-250 s wall time" in line and "2 cores" in line and "preset cpu" in line and "7.9e9 env-steps" in line
     same = ba.budget_line([{"env_steps": 1001472, "train_wall_s": 493.0}, {"env_steps": 1001472, "train_wall_s": 493.2}])

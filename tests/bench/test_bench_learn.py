@@ -9,8 +9,24 @@ from benchmarks import bench_learn
 
 def test_budget_export_and_val_figure(tmp_path):
     # A budget far under one iteration: train stops after its first iteration (8 envs x 24 steps).
-    rc = bench_learn.main(["--minutes", "0.001", "--out", str(tmp_path), "--spec", "builtin", "--split", "val",
-                           "--max-windows", "2", "num_envs=8", "motions=builtin", "env_threads=1", "torch_threads=1"])
+    rc = bench_learn.main(
+        [
+            "--minutes",
+            "0.001",
+            "--out",
+            str(tmp_path),
+            "--spec",
+            "builtin",
+            "--split",
+            "val",
+            "--max-windows",
+            "2",
+            "num_envs=8",
+            "motions=builtin",
+            "env_threads=1",
+            "torch_threads=1",
+        ]
+    )
     assert rc == 0
     result = json.loads((tmp_path / "learn.json").read_text())
     assert result["env_steps"] == 8 * 24 and result["iterations"] == 1
@@ -27,11 +43,48 @@ def test_refuses_a_non_positive_budget(tmp_path):
 
 def test_resume_starts_from_the_checkpoint(tmp_path):
     first = tmp_path / "a"
-    assert bench_learn.main(["--minutes", "0.001", "--out", str(first), "--spec", "builtin", "--split", "val",
-                             "--max-windows", "1", "num_envs=8", "motions=builtin", "env_threads=1", "torch_threads=1"]) == 0
+    assert (
+        bench_learn.main(
+            [
+                "--minutes",
+                "0.001",
+                "--out",
+                str(first),
+                "--spec",
+                "builtin",
+                "--split",
+                "val",
+                "--max-windows",
+                "1",
+                "num_envs=8",
+                "motions=builtin",
+                "env_threads=1",
+                "torch_threads=1",
+            ]
+        )
+        == 0
+    )
     second = tmp_path / "b"
-    assert bench_learn.main(["--minutes", "0.001", "--out", str(second), "--spec", "builtin", "--split", "val",
-                             "--max-windows", "1", "--resume", str(first / "run" / "checkpoint.pt"), "ppo.desired_kl=0.02"]) == 0
+    assert (
+        bench_learn.main(
+            [
+                "--minutes",
+                "0.001",
+                "--out",
+                str(second),
+                "--spec",
+                "builtin",
+                "--split",
+                "val",
+                "--max-windows",
+                "1",
+                "--resume",
+                str(first / "run" / "checkpoint.pt"),
+                "ppo.desired_kl=0.02",
+            ]
+        )
+        == 0
+    )
     result = json.loads((second / "learn.json").read_text())
     assert result["iterations"] == 2 and result["env_steps"] == 2 * 8 * 24  # continued the first run's count
     assert result["resumed_from"].endswith("checkpoint.pt")

@@ -62,7 +62,7 @@ def test_one_link_offset_is_averaged_over_14():
 def test_constant_yaw(theta):
     """The robot turned about z by theta: MPJPE 0 (heading removed), root orientation error = |theta|."""
     pos, quat = random_pose(np.random.default_rng(4))
-    pivot = pos[:, ANCHOR_INDEX:ANCHOR_INDEX + 1]
+    pivot = pos[:, ANCHOR_INDEX : ANCHOR_INDEX + 1]
     robot, robot_q = rotate_about_z(pos, quat, theta, pivot)
     np.testing.assert_allclose(mt.mpjpe(robot, robot_q, pos, quat), 0.0, atol=1e-9)
     np.testing.assert_allclose(mt.root_ori_error(robot_q, quat), abs(theta), atol=1e-6)
@@ -113,8 +113,9 @@ def test_heading_frame_positions_hand_computed():
     np.testing.assert_allclose(out, [[[0.5, 0.0, 1.0]]], atol=1e-12)
 
 
-@pytest.mark.parametrize("k,n,lo,hi", [(8, 10, 0.490, 0.943), (0, 10, 0.0, 0.278), (10, 10, 0.722, 1.0),
-                                       (5, 10, 0.237, 0.763), (1, 2, 0.095, 0.905)])
+@pytest.mark.parametrize(
+    "k,n,lo,hi", [(8, 10, 0.490, 0.943), (0, 10, 0.0, 0.278), (10, 10, 0.722, 1.0), (5, 10, 0.237, 0.763), (1, 2, 0.095, 0.905)]
+)
 def test_wilson_interval_known_values(k, n, lo, hi):
     got = mt.wilson_interval(k, n)
     assert got == pytest.approx((lo, hi), abs=1e-3)
@@ -143,8 +144,10 @@ def clips(*durations):
     return [SimpleNamespace(duration=d) for d in durations]
 
 
-@pytest.mark.parametrize("duration,stride,expected", [(25.0, 10.0, 2), (25.0, 5.0, 4), (25.0, 2.5, 7), (30.0, 10.0, 3),
-                                                      (10.0, 10.0, 1), (9.99, 10.0, 0), (19.99, 3.0, 4)])
+@pytest.mark.parametrize(
+    "duration,stride,expected",
+    [(25.0, 10.0, 2), (25.0, 5.0, 4), (25.0, 2.5, 7), (30.0, 10.0, 3), (10.0, 10.0, 1), (9.99, 10.0, 0), (19.99, 3.0, 4)],
+)
 def test_window_counts(duration, stride, expected):
     """floor((D - H) / S) + 1 windows of H = 10 s (none when D < H)."""
     independent = int(np.floor((duration - 10.0) / stride + 1e-9)) + 1 if duration >= 10.0 else 0

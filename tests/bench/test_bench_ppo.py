@@ -6,8 +6,22 @@ from benchmarks import bench_ppo
 
 
 def test_variants_are_timed_beside_the_preset(capsys):
-    rc = bench_ppo.main(["--threads", "1", "--num-envs", "8", "--iterations", "2", "--sim-steps", "4", "--no-sb3",
-                         "--variant", "oneepoch=ppo.epochs=1", "--json"])
+    rc = bench_ppo.main(
+        [
+            "--threads",
+            "1",
+            "--num-envs",
+            "8",
+            "--iterations",
+            "2",
+            "--sim-steps",
+            "4",
+            "--no-sb3",
+            "--variant",
+            "oneepoch=ppo.epochs=1",
+            "--json",
+        ]
+    )
     assert rc == 0
     res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     t1 = res["runs"]["t1"]

@@ -51,8 +51,29 @@ def bench_run(tmp_path_factory):
     zero = export_zero_policy(tmp / "zero_net.pt")
     actor = export_untrained_actor(tmp / "untrained.pt")
     out = tmp / "out"
-    rc = bt.main(["--policy", str(zero), "--policy", str(actor), "--motions", "builtin", "--subset", "builtin",
-                  "--horizon", str(HORIZON), "--stride", "20", "--max-windows", "2", "--out", str(out), "--no-progress", "--threads", "1"])
+    rc = bt.main(
+        [
+            "--policy",
+            str(zero),
+            "--policy",
+            str(actor),
+            "--motions",
+            "builtin",
+            "--subset",
+            "builtin",
+            "--horizon",
+            str(HORIZON),
+            "--stride",
+            "20",
+            "--max-windows",
+            "2",
+            "--out",
+            str(out),
+            "--no-progress",
+            "--threads",
+            "1",
+        ]
+    )
     return rc, out
 
 
@@ -101,12 +122,27 @@ def test_table_layout(bench_run):
 
 def test_table_quotes_published_rows_beside_ours():
     """All five published columns per subset, from the paper's table; ours labelled "measured here" with the data named."""
-    published = {"windows": {"mocap": 181, "pico": 67},
-                 "mocap": {"TWIST2": [43.1, 0.248, 0.372, 0.235, 0.245]}, "pico": {"TWIST2": [64.2, 0.209, 1.003, 0.292, 0.417]}}
-    entry = {"windows": 30, "sr": 0.5, "sr_ci95": [0.3, 0.7], "survival": 0.75, "mpjpe_m": 0.04, "root_pos_m": 0.5,
-             "root_ori_rad": 0.1, "root_vel_mps": 0.2, "sr_by_orientation_reading": {m: {"sr": 0.5} for m in bt.ORIENTATION_MODES}}
-    text = bt.table_markdown({"mocap": {"twist2": entry}, "pico_walks": {"twist2": entry}}, published=published,
-                             data_names={"mocap": "assets/datasets/default.toml", "pico_walks": "five PICO walks"})
+    published = {
+        "windows": {"mocap": 181, "pico": 67},
+        "mocap": {"TWIST2": [43.1, 0.248, 0.372, 0.235, 0.245]},
+        "pico": {"TWIST2": [64.2, 0.209, 1.003, 0.292, 0.417]},
+    }
+    entry = {
+        "windows": 30,
+        "sr": 0.5,
+        "sr_ci95": [0.3, 0.7],
+        "survival": 0.75,
+        "mpjpe_m": 0.04,
+        "root_pos_m": 0.5,
+        "root_ori_rad": 0.1,
+        "root_vel_mps": 0.2,
+        "sr_by_orientation_reading": {m: {"sr": 0.5} for m in bt.ORIENTATION_MODES},
+    }
+    text = bt.table_markdown(
+        {"mocap": {"twist2": entry}, "pico_walks": {"twist2": entry}},
+        published=published,
+        data_names={"mocap": "assets/datasets/default.toml", "pico_walks": "five PICO walks"},
+    )
     row = next(line for line in text.splitlines() if line.startswith("| TWIST2 (published"))
     assert "0.431 (n=181) | 0.248 | 0.372 | 0.235 | 0.245 | - | 0.642 (n=67) | 0.209 | 1.003 | 0.292 | 0.417 | -" in row
     ours = next(line for line in text.splitlines() if line.startswith("| twist2 (measured here)"))
@@ -163,8 +199,25 @@ def test_motions_subset_count_mismatch(tmp_path, capsys):
 
 
 def test_with_hands_reports_both_models_and_the_gap(tmp_path):
-    rc = bt.main(["--model", "with-hands", "--motions", "builtin", "--subset", "b", "--horizon", "2", "--max-windows", "2",
-                  "--threads", "1", "--out", str(tmp_path), "--no-progress"])
+    rc = bt.main(
+        [
+            "--model",
+            "with-hands",
+            "--motions",
+            "builtin",
+            "--subset",
+            "b",
+            "--horizon",
+            "2",
+            "--max-windows",
+            "2",
+            "--threads",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc["config"]["models"] == ["default", "with-hands"]
@@ -204,10 +257,32 @@ def test_video(tmp_path):
         SceneRenderer(build_kinematic_model(), 64, 64).renderer.close()
     except Exception as e:  # noqa: BLE001
         pytest.skip(f"no OpenGL rendering here: {e}")
-    rc = bt.main(["--motions", "builtin", "--subset", "v", "--horizon", "0.2", "--stride", "20", "--max-windows", "1",
-                  "--video", str(tmp_path / "video"), "--video-windows", "1", "--out", str(tmp_path / "o"), "--no-progress"])
+    rc = bt.main(
+        [
+            "--motions",
+            "builtin",
+            "--subset",
+            "v",
+            "--horizon",
+            "0.2",
+            "--stride",
+            "20",
+            "--max-windows",
+            "1",
+            "--video",
+            str(tmp_path / "video"),
+            "--video-windows",
+            "1",
+            "--out",
+            str(tmp_path / "o"),
+            "--no-progress",
+        ]
+    )
     assert rc == 0
-    assert sorted(p.name for p in (tmp_path / "video").iterdir()) == ["v_pd_replay_arm_swings_0s.mp4", "v_zero_action_arm_swings_0s.mp4"]
+    assert sorted(p.name for p in (tmp_path / "video").iterdir()) == [
+        "v_pd_replay_arm_swings_0s.mp4",
+        "v_zero_action_arm_swings_0s.mp4",
+    ]
 
 
 def test_spec_without_data_is_refused(monkeypatch, capsys, tmp_path):

@@ -45,8 +45,9 @@ def xsens_like() -> tuple[BvhJoint, ...]:
     joints = []
     for name, parent, off in _XSENS:
         ends = (np.array(_ENDS[name], float),) if name in _ENDS else ()
-        joints.append(BvhJoint(name, names.index(parent) if parent else -1, np.array(off, float),
-                               ROOT_CH if not parent else ROT_CH, ends))
+        joints.append(
+            BvhJoint(name, names.index(parent) if parent else -1, np.array(off, float), ROOT_CH if not parent else ROT_CH, ends)
+        )
     # depth-first order as a file lists it: children of a joint follow it
     order: list[int] = []
 
@@ -58,12 +59,21 @@ def xsens_like() -> tuple[BvhJoint, ...]:
 
     visit(0)
     remap = {old: new for new, old in enumerate(order)}
-    return tuple(BvhJoint(joints[i].name, remap[joints[i].parent] if joints[i].parent >= 0 else -1, joints[i].offset,
-                          joints[i].channels, joints[i].end_offsets) for i in order)
+    return tuple(
+        BvhJoint(
+            joints[i].name,
+            remap[joints[i].parent] if joints[i].parent >= 0 else -1,
+            joints[i].offset,
+            joints[i].channels,
+            joints[i].end_offsets,
+        )
+        for i in order
+    )
 
 
-def channel_values(joints: tuple[BvhJoint, ...], frames: int, root_pos_cm: np.ndarray,
-                   rot_deg: dict[str, np.ndarray]) -> np.ndarray:
+def channel_values(
+    joints: tuple[BvhJoint, ...], frames: int, root_pos_cm: np.ndarray, rot_deg: dict[str, np.ndarray]
+) -> np.ndarray:
     """(T, C) values: root translation (T, 3) and per-joint (T, 3) Y, X, Z rotations (others zero)."""
     cols = []
     for j in joints:
@@ -77,8 +87,9 @@ def xsens_walk_bvh(seconds: float = 2.0, fps: float = 60.0, speed_cm_s: float = 
     """BVH text: the Xsens-like skeleton walking straight ahead (BVH +Z) at ``speed_cm_s``."""
     from teleopit_envs.body.bvh import BvhJoint, format_bvh
 
-    joints = tuple(BvhJoint(j.name, j.parent, j.offset * scale, j.channels, tuple(e * scale for e in j.end_offsets))
-                   for j in xsens_like())
+    joints = tuple(
+        BvhJoint(j.name, j.parent, j.offset * scale, j.channels, tuple(e * scale for e in j.end_offsets)) for j in xsens_like()
+    )
     t = np.arange(int(seconds * fps) + 1) / fps
     n = t.size
     swing = 20.0 * np.sin(2 * np.pi * t)

@@ -83,7 +83,10 @@ def test_shipped_mappings_load():
     ("data", "match"),
     [
         ({"task": [{"robot": "pelvis", "human": "Hips", "weight": 1}]}, r"unknown keys \['weight'\]"),
-        ({"task": [{"robot": "pelvis", "human": "Hips"}, {"robot": "torso_link", "human": "C", "parent": "nope"}]}, "parent='nope'"),
+        (
+            {"task": [{"robot": "pelvis", "human": "Hips"}, {"robot": "torso_link", "human": "C", "parent": "nope"}]},
+            "parent='nope'",
+        ),
         ({"task": [{"robot": "pelvis", "human": "Hips", "rot_offset_wxyz": [2, 0, 0, 0]}]}, "unit quaternion"),
         ({"calibration": "magic", "task": [{"robot": "pelvis", "human": "Hips"}]}, "calibration='magic'"),
         ({}, r"at least one \[\[task\]\]"),

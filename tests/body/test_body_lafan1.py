@@ -25,20 +25,39 @@ from teleopit_envs.body.retargeter import RetargetConfig
 # LAFAN1 joint -> parent, G1 body it sits on
 LAFAN1 = (
     ("Hips", "", "pelvis"),
-    ("LeftUpLeg", "Hips", "left_hip_yaw_link"), ("LeftLeg", "LeftUpLeg", "left_knee_link"),
-    ("LeftFoot", "LeftLeg", "left_ankle_roll_link"), ("LeftToe", "LeftFoot", "left_ankle_roll_link"),
-    ("RightUpLeg", "Hips", "right_hip_yaw_link"), ("RightLeg", "RightUpLeg", "right_knee_link"),
-    ("RightFoot", "RightLeg", "right_ankle_roll_link"), ("RightToe", "RightFoot", "right_ankle_roll_link"),
-    ("Spine", "Hips", "torso_link"), ("Spine1", "Spine", "torso_link"), ("Spine2", "Spine1", "torso_link"),
-    ("Neck", "Spine2", "torso_link"), ("Head", "Neck", "torso_link"),
-    ("LeftShoulder", "Spine2", "torso_link"), ("LeftArm", "LeftShoulder", "left_shoulder_yaw_link"),
-    ("LeftForeArm", "LeftArm", "left_elbow_link"), ("LeftHand", "LeftForeArm", "left_wrist_yaw_link"),
-    ("RightShoulder", "Spine2", "torso_link"), ("RightArm", "RightShoulder", "right_shoulder_yaw_link"),
-    ("RightForeArm", "RightArm", "right_elbow_link"), ("RightHand", "RightForeArm", "right_wrist_yaw_link"),
+    ("LeftUpLeg", "Hips", "left_hip_yaw_link"),
+    ("LeftLeg", "LeftUpLeg", "left_knee_link"),
+    ("LeftFoot", "LeftLeg", "left_ankle_roll_link"),
+    ("LeftToe", "LeftFoot", "left_ankle_roll_link"),
+    ("RightUpLeg", "Hips", "right_hip_yaw_link"),
+    ("RightLeg", "RightUpLeg", "right_knee_link"),
+    ("RightFoot", "RightLeg", "right_ankle_roll_link"),
+    ("RightToe", "RightFoot", "right_ankle_roll_link"),
+    ("Spine", "Hips", "torso_link"),
+    ("Spine1", "Spine", "torso_link"),
+    ("Spine2", "Spine1", "torso_link"),
+    ("Neck", "Spine2", "torso_link"),
+    ("Head", "Neck", "torso_link"),
+    ("LeftShoulder", "Spine2", "torso_link"),
+    ("LeftArm", "LeftShoulder", "left_shoulder_yaw_link"),
+    ("LeftForeArm", "LeftArm", "left_elbow_link"),
+    ("LeftHand", "LeftForeArm", "left_wrist_yaw_link"),
+    ("RightShoulder", "Spine2", "torso_link"),
+    ("RightArm", "RightShoulder", "right_shoulder_yaw_link"),
+    ("RightForeArm", "RightArm", "right_elbow_link"),
+    ("RightHand", "RightForeArm", "right_wrist_yaw_link"),
 )
-EXTRA_OFFSET_M = {"LeftToe": (0.12, 0, -0.03), "RightToe": (0.12, 0, -0.03), "Spine": (0, 0, 0.05), "Spine1": (0, 0, 0.1),
-                  "Spine2": (0, 0, 0.2), "Neck": (0, 0, 0.35), "Head": (0, 0, 0.45), "LeftShoulder": (0, 0.05, 0.25),
-                  "RightShoulder": (0, -0.05, 0.25)}
+EXTRA_OFFSET_M = {
+    "LeftToe": (0.12, 0, -0.03),
+    "RightToe": (0.12, 0, -0.03),
+    "Spine": (0, 0, 0.05),
+    "Spine1": (0, 0, 0.1),
+    "Spine2": (0, 0, 0.2),
+    "Neck": (0, 0, 0.35),
+    "Head": (0, 0, 0.45),
+    "LeftShoulder": (0, 0.05, 0.25),
+    "RightShoulder": (0, -0.05, 0.25),
+}
 
 
 def _write_lafan1_bvh(path, clip, mapping):
@@ -69,7 +88,11 @@ def _write_lafan1_bvh(path, clip, mapping):
     for i, (name, parent, _) in enumerate(LAFAN1):
         p = names.index(parent) if parent else -1
         off = pos0[i] if p < 0 else rot0[p].T @ (pos0[i] - pos0[p])
-        ch = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation") if p < 0 else ("Zrotation", "Yrotation", "Xrotation")
+        ch = (
+            ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
+            if p < 0
+            else ("Zrotation", "Yrotation", "Xrotation")
+        )
         joints.append(BvhJoint(name, p, np.zeros(3) if p < 0 else off, ch))
     rows = []
     for k in range(clip.num_frames):
@@ -91,8 +114,11 @@ def test_lafan1_hierarchy_bvh_retargets_to_the_pose_it_was_made_from(tmp_path):
     clip = next(c for c in builtin_clips() if c.name == "squat").slice_frames(0, 200).in_model_order()
     mapping = load_mapping("lafan1")
     # the constructed skeleton is G1-sized: unit segment scales
-    mapping = dataclasses.replace(mapping, tasks=tuple(dataclasses.replace(t, scale=1.0, robot_offset=(0.0, 0.0, 0.0))
-                                                       for t in mapping.tasks), nominal_height=1.0)
+    mapping = dataclasses.replace(
+        mapping,
+        tasks=tuple(dataclasses.replace(t, scale=1.0, robot_offset=(0.0, 0.0, 0.0)) for t in mapping.tasks),
+        nominal_height=1.0,
+    )
     path = tmp_path / "lafan1_like.bvh"
     _write_lafan1_bvh(path, clip, mapping)
     motion = load_bvh(path, "y", 0.01)

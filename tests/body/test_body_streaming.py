@@ -24,8 +24,9 @@ def _retargeter(motion, **cfg):
 
 
 def _shifted(frame, dz=0.0, t=None):
-    return dataclasses.replace(frame, joint_pos_w=frame.joint_pos_w + np.array([0.0, 0.0, dz]),
-                               timestamp_s=frame.timestamp_s if t is None else t)
+    return dataclasses.replace(
+        frame, joint_pos_w=frame.joint_pos_w + np.array([0.0, 0.0, dz]), timestamp_s=frame.timestamp_s if t is None else t
+    )
 
 
 def test_nan_frame_is_dropped_counted_and_the_last_reference_held(motion):

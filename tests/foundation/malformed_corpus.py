@@ -101,9 +101,17 @@ def base_clip_fields() -> dict:
     from teleopit_envs.robots.g1_constants import JOINT_NAMES
 
     root, quat, joints = base_arrays()
-    return {"format": np.array(CLIP_FORMAT), "version": np.array(CLIP_VERSION), "fps": np.array(FPS), "root_pos": root,
-            "root_quat_wxyz": xyzw_to_wxyz(quat), "joint_pos": joints, "joint_names": np.array(JOINT_NAMES),
-            "name": np.array("c"), "source": np.array("corpus")}
+    return {
+        "format": np.array(CLIP_FORMAT),
+        "version": np.array(CLIP_VERSION),
+        "fps": np.array(FPS),
+        "root_pos": root,
+        "root_quat_wxyz": xyzw_to_wxyz(quat),
+        "joint_pos": joints,
+        "joint_names": np.array(JOINT_NAMES),
+        "name": np.array("c"),
+        "source": np.array("corpus"),
+    }
 
 
 class _Evil:
@@ -145,29 +153,56 @@ def build_corpus(root: Path) -> list[Case]:
             path.write_text(content)
         else:
             path.write_bytes(content)
-        cases.append(Case(group, kind, path, load_motion, MotionFileError, "teleopit_envs.motion.inspect:main", ["{file}"],
-                          tuple(words)))
+        cases.append(
+            Case(group, kind, path, load_motion, MotionFileError, "teleopit_envs.motion.inspect:main", ["{file}"], tuple(words))
+        )
 
     r, q, j = base_arrays()
     good = csv_text(r, q, j)
     lines = good.splitlines()
     motion("motion_csv", "empty", "empty.csv", "", "rows")
-    motion("motion_csv", "truncated", "truncated.csv", "\n".join(lines[:30] + [",".join(lines[30].split(",")[:10])]), "line 31",
-           "10 columns")
+    motion(
+        "motion_csv",
+        "truncated",
+        "truncated.csv",
+        "\n".join(lines[:30] + [",".join(lines[30].split(",")[:10])]),
+        "line 31",
+        "10 columns",
+    )
     motion("motion_csv", "wrong_columns", "columns.csv", "\n".join(ln + ",0.0" for ln in lines) + "\n", "columns")
-    motion("motion_csv", "non_numeric", "text.csv", "\n".join(lines[:5] + [lines[5].replace("0.78", "abc", 1)] + lines[6:]),
-           "line 6", "abc")
-    motion("motion_csv", "nan", "nan.csv", "\n".join(lines[:5] + [lines[5].replace("0.78", "nan", 1)] + lines[6:]), "root_pos", "frame 5")
+    motion(
+        "motion_csv",
+        "non_numeric",
+        "text.csv",
+        "\n".join(lines[:5] + [lines[5].replace("0.78", "abc", 1)] + lines[6:]),
+        "line 6",
+        "abc",
+    )
+    motion(
+        "motion_csv",
+        "nan",
+        "nan.csv",
+        "\n".join(lines[:5] + [lines[5].replace("0.78", "nan", 1)] + lines[6:]),
+        "root_pos",
+        "frame 5",
+    )
     motion("motion_csv", "inf", "inf.csv", "\n".join(lines[:5] + [lines[5].replace("0.78", "inf", 1)] + lines[6:]), "root_pos")
     motion("motion_csv", "one_row", "one_row.csv", lines[0] + "\n", "rows")
     motion("motion_csv", "header_line", "header.csv", "x,y,z,qx,qy,qz,qw" + ",j" * 29 + "\n" + good, "line 1")
     motion("motion_csv", "binary", "binary.csv", GARBAGE, "utf-8")
-    motion("motion_csv", "huge_value", "huge.csv", "\n".join(lines[:5] + [lines[5].replace("0.78", "1e300", 1)] + lines[6:]), "root")
+    motion(
+        "motion_csv", "huge_value", "huge.csv", "\n".join(lines[:5] + [lines[5].replace("0.78", "1e300", 1)] + lines[6:]), "root"
+    )
 
     # physically impossible clips (each otherwise a well-formed CSV)
     def variant(kind: str, *words: str, root_=None, quat_=None, joints_=None) -> None:
-        motion("physical", kind, f"phys_{kind}.csv",
-               csv_text(r if root_ is None else root_, q if quat_ is None else quat_, j if joints_ is None else joints_), *words)
+        motion(
+            "physical",
+            kind,
+            f"phys_{kind}.csv",
+            csv_text(r if root_ is None else root_, q if quat_ is None else quat_, j if joints_ is None else joints_),
+            *words,
+        )
 
     up = r.copy()
     up[:, 2] = 1000.0
@@ -270,7 +305,11 @@ def build_corpus(root: Path) -> list[Case]:
 
     # the `play --clip` entry for a few (it builds the env: a few cases, not all)
     for c in cases:
-        if c.kind in ("nan", "upside_down", "forbidden_global", "missing_field") and c.loader in ("motion_csv", "physical", "motion_pkl"):
+        if c.kind in ("nan", "upside_down", "forbidden_global", "missing_field") and c.loader in (
+            "motion_csv",
+            "physical",
+            "motion_pkl",
+        ):
             c.extra_cli.append(("teleopit_agents.play:main", ["--clip", "{file}", "--seconds", "0.1"]))
 
     # ... and `train motions=FILE` for a few (it builds the env from the motions: ~10 s each)
@@ -297,8 +336,19 @@ def build_corpus(root: Path) -> list[Case]:
         path = bdir / f"{kind}.bvh"
         path.write_bytes(text if isinstance(text, bytes) else text.encode())
         out = bdir / f"{kind}_out.npz"
-        cases.append(Case("bvh", kind, path, load_bvh, BodyInputError, "teleopit_envs.body.cli:retarget_main",
-                          ["{file}", "--out", "{out}"], tuple(words), out=out))
+        cases.append(
+            Case(
+                "bvh",
+                kind,
+                path,
+                load_bvh,
+                BodyInputError,
+                "teleopit_envs.body.cli:retarget_main",
+                ["{file}", "--out", "{out}"],
+                tuple(words),
+                out=out,
+            )
+        )
 
     def with_rows(rows: list[str]) -> str:
         return head + "MOTION\n" + "\n".join(mlines[:2] + rows) + "\n"
@@ -322,8 +372,10 @@ def build_corpus(root: Path) -> list[Case]:
     zero = "\n".join(("OFFSET 0 0 0" if ln.strip().startswith("OFFSET") else ln) for ln in head.splitlines()) + "\n"
     bvh_case("zero_offsets", zero + "MOTION\n" + "\n".join(mlines) + "\n", "height")
 
-    teleop = ("teleopit_teleop.cli:teleop_main", ["--input", "replay:{file}", "--robot", "fake", "--camera", "off",
-                                                  "--no-keyboard", "--duration", "0.2"])
+    teleop = (
+        "teleopit_teleop.cli:teleop_main",
+        ["--input", "replay:{file}", "--robot", "fake", "--camera", "off", "--no-keyboard", "--duration", "0.2"],
+    )
     for c in cases:
         if c.loader == "bvh" and c.kind in ("binary", "channel_mismatch", "huge_root", "zero_offsets"):
             c.extra_cli.append(teleop)
@@ -346,20 +398,35 @@ def build_corpus(root: Path) -> list[Case]:
             return load_split(split, spec=DatasetSpec.load(p), root=sdir)
 
         out = sdir / f"{kind}_out"
-        cases.append(Case("spec", kind, path, load, MotionFileError, "benchmarks.bench_tracking:main",
-                          ["--motions", "{file}", "--subset", split, "--out", "{out}"], tuple(words), out=out))
+        cases.append(
+            Case(
+                "spec",
+                kind,
+                path,
+                load,
+                MotionFileError,
+                "benchmarks.bench_tracking:main",
+                ["--motions", "{file}", "--subset", split, "--out", "{out}"],
+                tuple(words),
+                out=out,
+            )
+        )
 
     spec_case("toml_syntax", "[splits.train\nclips = [", "TOML")
     spec_case("unknown_split", '[splits.train]\nclips = [{ file = "good.csv" }]\n', "nosuch", split="nosuch")
     spec_case("bad_range", '[splits.train]\nclips = [{ file = "good.csv", range = [0.8, 0.2] }]\n', "range", "0.8")
     spec_case("range_not_pair", '[splits.train]\nclips = [{ file = "good.csv", range = "all" }]\n', "range", "all")
     spec_case("range_text", '[splits.train]\nclips = [{ file = "good.csv", range = ["a", "b"] }]\n', "range")
-    spec_case("missing_file_key", '[splits.train]\nclips = [{ range = [0.0, 1.0] }]\n', "file")
-    spec_case("file_not_string", '[splits.train]\nclips = [{ file = 3 }]\n', "file", "3")
+    spec_case("missing_file_key", "[splits.train]\nclips = [{ range = [0.0, 1.0] }]\n", "file")
+    spec_case("file_not_string", "[splits.train]\nclips = [{ file = 3 }]\n", "file", "3")
     spec_case("missing_file", '[splits.train]\nclips = [{ file = "nosuch.csv" }]\n', "nosuch.csv")
     spec_case("clips_not_list", '[splits.train]\nclips = "good.csv"\n', "clips")
-    spec_case("overlap", '[splits.train]\nclips = [{ file = "good.csv", range = [0.0, 0.6] }]\n'
-              '[splits.val]\nclips = [{ file = "good.csv", range = [0.5, 1.0] }]\n', "overlap")
+    spec_case(
+        "overlap",
+        '[splits.train]\nclips = [{ file = "good.csv", range = [0.0, 0.6] }]\n'
+        '[splits.val]\nclips = [{ file = "good.csv", range = [0.5, 1.0] }]\n',
+        "overlap",
+    )
     spec_case("unknown_field", '[splits.train]\nclips = [{ file = "good.csv", rnage = [0.0, 0.5] }]\n', "rnage")
     spec_case("bad_clip_inside", '[splits.train]\nclips = [{ file = "bad.csv" }]\n', "bad.csv")
     (sdir / "bad.csv").write_text("1,2,3\n")
@@ -383,9 +450,31 @@ def build_corpus(root: Path) -> list[Case]:
         else:
             path.write_bytes(content)
         out = hdir / f"{kind}_out"
-        cases.append(Case("hand", kind, path, load_recording, RecordingError, "teleopit_envs.hands.cli:bench_hands_main",
-                          ["--recording", "{file}", "--out", "{out}", "--hands", "inspire_dfq_right", "--methods", "ours",
-                           "--max-frames", "2", "--no-plots"], tuple(words), out=out))
+        cases.append(
+            Case(
+                "hand",
+                kind,
+                path,
+                load_recording,
+                RecordingError,
+                "teleopit_envs.hands.cli:bench_hands_main",
+                [
+                    "--recording",
+                    "{file}",
+                    "--out",
+                    "{out}",
+                    "--hands",
+                    "inspire_dfq_right",
+                    "--methods",
+                    "ours",
+                    "--max-frames",
+                    "2",
+                    "--no-plots",
+                ],
+                tuple(words),
+                out=out,
+            )
+        )
 
     hand_case("npz_garbage", "garbage.npz", GARBAGE, "npz")
     hand_case("npz_empty", "empty.npz", b"", "npz")
@@ -429,8 +518,19 @@ def build_corpus(root: Path) -> list[Case]:
         else:
             path.write_bytes(content)
         out = tdir / f"{kind}_out.npz"
-        cases.append(Case("session", kind, path, load_session, SessionError, "teleopit_teleop.session_clip:main",
-                          ["{file}", "--out", "{out}"], tuple(words), out=out))
+        cases.append(
+            Case(
+                "session",
+                kind,
+                path,
+                load_session,
+                SessionError,
+                "teleopit_teleop.session_clip:main",
+                ["{file}", "--out", "{out}"],
+                tuple(words),
+                out=out,
+            )
+        )
 
     session_case("empty", "empty.jsonl", "", "header")
     session_case("header_not_json", "nojson.jsonl", "hello\n" + "\n".join(body), "header")
@@ -461,16 +561,22 @@ def build_corpus(root: Path) -> list[Case]:
     raw = good_mcap.read_bytes()
     session_case("mcap_truncated", "trunc.mcap", raw[: len(raw) // 2], "MCAP")
     session_case("mcap_no_xr_raw", "noraw.mcap", lambda p: mcap_session(p, topic=TP.EVENTS), "/xr/raw")
-    session_case("mcap_huge_time", "mhuge.mcap",
-                 lambda p: mcap_session(p, times=[int(1e9 + k * 1e7) if k != 3 else 2**63 - 1 for k in range(len(wire))]),
-                 "time")
+    session_case(
+        "mcap_huge_time",
+        "mhuge.mcap",
+        lambda p: mcap_session(p, times=[int(1e9 + k * 1e7) if k != 3 else 2**63 - 1 for k in range(len(wire))]),
+        "time",
+    )
     for c in cases:
         if c.loader == "session" and c.kind in ("gz_garbage", "time_nan", "mcap_garbage", "rate_text"):
             c.extra_cli.append(("teleopit_teleop.cli:xr_send_main", ["{file}", "--port", "1", "--duration", "0.1"]))
         if c.loader == "session" and c.kind in ("rate_nan", "time_huge", "mcap_truncated", "binary"):
-            c.extra_cli.append(("teleopit_teleop.cli:teleop_main",
-                                ["--input", "replay:{file}", "--robot", "fake", "--camera", "off", "--no-keyboard",
-                                 "--duration", "0.2"]))
+            c.extra_cli.append(
+                (
+                    "teleopit_teleop.cli:teleop_main",
+                    ["--input", "replay:{file}", "--robot", "fake", "--camera", "off", "--no-keyboard", "--duration", "0.2"],
+                )
+            )
 
     # --- recorded sessions for the LeRobot export / inspect: lerobot_export.read_session;
     #     CLI `export-lerobot FILE --out OUT` and `recording inspect FILE`
@@ -485,7 +591,11 @@ def build_corpus(root: Path) -> list[Case]:
                 t = int(1e9 + k * 33_333_333)
                 qs = np.asarray(state(k), dtype=float)
                 ref = np.concatenate([[0.0, 0.0, 0.78, 1.0, 0.0, 0.0, 0.0], np.zeros(width)])
-                rec.write(TP.ROBOT_STATE, TP.robot_state_msg(t, qs, np.zeros(len(qs)), np.zeros(3), np.array([1.0, 0, 0, 0]), "MOCAP"), t)
+                rec.write(
+                    TP.ROBOT_STATE,
+                    TP.robot_state_msg(t, qs, np.zeros(len(qs)), np.zeros(3), np.array([1.0, 0, 0, 0]), "MOCAP"),
+                    t,
+                )
                 rec.write(TP.REFERENCE_ACTION, TP.reference_action_msg(t, ref), t)
 
     def lerobot_case(kind: str, content: bytes | Callable[[Path], None], *words: str) -> None:
@@ -495,9 +605,20 @@ def build_corpus(root: Path) -> list[Case]:
         else:
             path.write_bytes(content)
         out = ldir / f"{kind}_out"
-        cases.append(Case("lerobot", kind, path, read_session, ExportError, "teleopit_teleop.lerobot_export:main",
-                          ["{file}", "--out", "{out}"], tuple(words), out=out,
-                          extra_cli=[("teleopit_teleop.recording.inspect:main", ["{file}"])]))
+        cases.append(
+            Case(
+                "lerobot",
+                kind,
+                path,
+                read_session,
+                ExportError,
+                "teleopit_teleop.lerobot_export:main",
+                ["{file}", "--out", "{out}"],
+                tuple(words),
+                out=out,
+                extra_cli=[("teleopit_teleop.recording.inspect:main", ["{file}"])],
+            )
+        )
 
     lerobot_case("garbage", GARBAGE, "MCAP")
     lerobot_case("empty", b"", "MCAP")
@@ -526,10 +647,25 @@ def build_corpus(root: Path) -> list[Case]:
         if sidecar is not None:
             path.with_suffix(".json").write_text(sidecar)
         out = pdir / f"{kind}_out"
-        cases.append(Case("policy", kind, path, load_policy, ValueError, "teleopit_agents.play:main",
-                          ["--policy", "{file}", "--seconds", "0.1"], tuple(words), out=out,
-                          extra_cli=[("benchmarks.bench_tracking:main", ["--policy", "{file}", "--motions", "builtin",
-                                                                         "--subset", "b", "--out", "{out}"])]))
+        cases.append(
+            Case(
+                "policy",
+                kind,
+                path,
+                load_policy,
+                ValueError,
+                "teleopit_agents.play:main",
+                ["--policy", "{file}", "--seconds", "0.1"],
+                tuple(words),
+                out=out,
+                extra_cli=[
+                    (
+                        "benchmarks.bench_tracking:main",
+                        ["--policy", "{file}", "--motions", "builtin", "--subset", "b", "--out", "{out}"],
+                    )
+                ],
+            )
+        )
 
     policy_case("pt_garbage", "garbage.pt", GARBAGE, "TorchScript")
     policy_case("pt_empty", "empty.pt", b"", "TorchScript")
@@ -540,8 +676,12 @@ def build_corpus(root: Path) -> list[Case]:
     policy_case("unknown_suffix", "policy.bin", b"x", ".bin")
     for c in cases:
         if c.id in ("policy-pt_truncated", "policy-pt2_garbage"):
-            c.extra_cli.append(("teleopit_teleop.cli:teleop_main", ["--policy", "{file}", "--robot", "fake", "--camera", "off",
-                                                                    "--no-keyboard", "--duration", "0.2"]))
+            c.extra_cli.append(
+                (
+                    "teleopit_teleop.cli:teleop_main",
+                    ["--policy", "{file}", "--robot", "fake", "--camera", "off", "--no-keyboard", "--duration", "0.2"],
+                )
+            )
     return cases
 
 
@@ -738,7 +878,10 @@ def run_cli(case: Case, spec: str, argv: list[str]) -> tuple[str, str]:
     if len(lines) != 1:
         return "unnamed", f"{len(lines)} stderr lines: {lines[:4]}"
     if not _names_file(lines[0], case) or _missing_words(lines[0], case):
-        return "unnamed", f"{lines[0]} (missing {'the file' if not _names_file(lines[0], case) else _missing_words(lines[0], case)})"
+        return (
+            "unnamed",
+            f"{lines[0]} (missing {'the file' if not _names_file(lines[0], case) else _missing_words(lines[0], case)})",
+        )
     return "ok", lines[0]
 
 

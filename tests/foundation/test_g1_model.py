@@ -10,13 +10,21 @@ from teleopit_envs.robots.g1_model import G1Indices, SceneConfig, build_g1_model
 W = 2 * math.pi * 10.0
 # (armature, effort) by joint name, written out from the paper's motor table.
 EXPECTED = {
-    "left_hip_pitch_joint": (0.010178, 88), "left_hip_yaw_joint": (0.010178, 88), "waist_yaw_joint": (0.010178, 88),
-    "left_hip_roll_joint": (0.025102, 139), "right_knee_joint": (0.025102, 139),
-    "left_ankle_pitch_joint": (0.007219, 50), "right_ankle_roll_joint": (0.007219, 50),
-    "waist_roll_joint": (0.007219, 50), "waist_pitch_joint": (0.007219, 50),
-    "left_shoulder_pitch_joint": (0.003610, 25), "right_shoulder_yaw_joint": (0.003610, 25),
-    "left_elbow_joint": (0.003610, 25), "right_wrist_roll_joint": (0.003610, 25),
-    "left_wrist_pitch_joint": (0.004250, 5), "right_wrist_yaw_joint": (0.004250, 5),
+    "left_hip_pitch_joint": (0.010178, 88),
+    "left_hip_yaw_joint": (0.010178, 88),
+    "waist_yaw_joint": (0.010178, 88),
+    "left_hip_roll_joint": (0.025102, 139),
+    "right_knee_joint": (0.025102, 139),
+    "left_ankle_pitch_joint": (0.007219, 50),
+    "right_ankle_roll_joint": (0.007219, 50),
+    "waist_roll_joint": (0.007219, 50),
+    "waist_pitch_joint": (0.007219, 50),
+    "left_shoulder_pitch_joint": (0.003610, 25),
+    "right_shoulder_yaw_joint": (0.003610, 25),
+    "left_elbow_joint": (0.003610, 25),
+    "right_wrist_roll_joint": (0.003610, 25),
+    "left_wrist_pitch_joint": (0.004250, 5),
+    "right_wrist_yaw_joint": (0.004250, 5),
 }
 
 

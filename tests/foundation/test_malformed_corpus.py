@@ -27,8 +27,19 @@ CLI_RUNS = [(c, spec, argv) for c in CASES for spec, argv in c.cli_runs()]
 
 def test_the_corpus_covers_every_loader():
     per = Counter(c.loader for c in CASES)
-    assert set(per) >= {"motion_csv", "motion_pkl", "motion_npz", "clip_npz", "physical", "bvh", "spec", "hand",
-                        "session", "lerobot", "policy"}
+    assert set(per) >= {
+        "motion_csv",
+        "motion_pkl",
+        "motion_npz",
+        "clip_npz",
+        "physical",
+        "bvh",
+        "spec",
+        "hand",
+        "session",
+        "lerobot",
+        "policy",
+    }
     assert all(n >= 4 for k, n in per.items() if k != "motion_other"), per
     assert len({c.id for c in CASES}) == len(CASES)  # one file per kind per loader
 
@@ -39,8 +50,9 @@ def test_loader_refuses_with_a_named_error(case):
     assert verdict == "ok", f"{case.id}: loader {verdict}: {detail}"
 
 
-@pytest.mark.parametrize("case,spec,argv", CLI_RUNS,
-                         ids=[f"{c.id}-{spec.split(':')[0].rsplit('.', 1)[-1]}" for c, spec, _ in CLI_RUNS])
+@pytest.mark.parametrize(
+    "case,spec,argv", CLI_RUNS, ids=[f"{c.id}-{spec.split(':')[0].rsplit('.', 1)[-1]}" for c, spec, _ in CLI_RUNS]
+)
 def test_cli_exits_2_with_one_named_line(case, spec, argv):
     verdict, detail = run_cli(case, spec, argv)
     assert verdict == "ok", f"{case.id} via {spec}: {verdict}: {detail}"

@@ -167,8 +167,14 @@ def test_mjlab_npz_layout(tmp_path):
     bodies[:, 0] = c.root_pos
     quats = np.tile([1.0, 0, 0, 0], (c.num_frames, 3, 1))
     quats[:, 0] = c.root_quat_wxyz
-    np.savez(tmp_path / "m.npz", fps=np.array([30]), joint_pos=c.joint_pos, joint_vel=np.zeros_like(c.joint_pos),
-             body_pos_w=bodies, body_quat_w=quats)
+    np.savez(
+        tmp_path / "m.npz",
+        fps=np.array([30]),
+        joint_pos=c.joint_pos,
+        joint_vel=np.zeros_like(c.joint_pos),
+        body_pos_w=bodies,
+        body_quat_w=quats,
+    )
     d = load_motion(tmp_path / "m.npz")
     np.testing.assert_allclose(d.root_pos, c.root_pos)
     np.testing.assert_allclose(d.root_quat_wxyz, c.root_quat_wxyz)

@@ -68,7 +68,9 @@ def test_spec_is_disjoint_and_loads(data_root):
 
 
 def test_overlapping_spec_refused(tmp_path):
-    (tmp_path / "s.toml").write_text('[splits.a]\nclips=[{file="x.csv", range=[0.0, 0.6]}]\n[splits.b]\nclips=[{file="x.csv", range=[0.5, 1.0]}]\n')
+    (tmp_path / "s.toml").write_text(
+        '[splits.a]\nclips=[{file="x.csv", range=[0.0, 0.6]}]\n[splits.b]\nclips=[{file="x.csv", range=[0.5, 1.0]}]\n'
+    )
     with pytest.raises(ValueError, match="overlap on x.csv"):
         DatasetSpec.load(tmp_path / "s.toml")
 

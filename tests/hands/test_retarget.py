@@ -64,7 +64,11 @@ def test_open_pinch_fist_closure(hand_models, name):
     # rest pose of a straight-limbed hand (Allegro, Shadow) would unwind the short way round
     r.reset()
     for s in np.linspace(0.0, 1.0, 6):
-        q_fist = r.retarget(to_wrist_frame(hand_pose({f: (1.4 * s, 1.65 * s, 1.0 * s) for f in ("index", "middle", "ring", "little")}, s, 0.5 * s))).q
+        q_fist = r.retarget(
+            to_wrist_frame(
+                hand_pose({f: (1.4 * s, 1.65 * s, 1.0 * s) for f in ("index", "middle", "ring", "little")}, s, 0.5 * s)
+            )
+        ).q
     for _ in range(2):
         q_fist = r.retarget(to_wrist_frame(fist_pose())).q
     p_fist = r.kin.points(q_fist)

@@ -429,8 +429,7 @@ def test_teleop_cli_input_that_cannot_start_exits_2(capsys):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", 0))
         port = taken.getsockname()[1]
-        rc = teleop_main(["--input", f"bvh-udp:{port}", "--robot", "fake", "--camera", "off", "--no-keyboard",
-                          "--duration", "1"])
+        rc = teleop_main(["--input", f"bvh-udp:{port}", "--robot", "fake", "--camera", "off", "--no-keyboard", "--duration", "1"])
     assert rc == 2
     assert f"--input bvh-udp:{port}: cannot start" in capsys.readouterr().err
 

@@ -32,7 +32,9 @@ def test_policy_step_follows_the_contract():
 
     pol = FakeTwist2()
     step = make_policy_step(pol)
-    assert isinstance(step, Twist2PolicyStep) and isinstance(make_policy_step(lambda o, h=None: np.zeros((1, 29))), PaperPolicyStep)
+    assert isinstance(step, Twist2PolicyStep) and isinstance(
+        make_policy_step(lambda o, h=None: np.zeros((1, 29))), PaperPolicyStep
+    )
     z = lambda *s: np.zeros((1, *s))
     quat = np.tile([1.0, 0, 0, 0], (1, 14, 1))
     robot = RobotState(z(29), z(29), z(14, 3), quat, z(14, 3), z(14, 3), z(3), z(3), np.array([[1.0, 0, 0, 0]]), z(29), z(29))
@@ -40,7 +42,7 @@ def test_policy_step_follows_the_contract():
     action, target = step(robot, ref, np.zeros(29))
     assert target == pytest.approx(np.asarray(tw.DEFAULT_POSE) + 0.5 * 10.0)  # default + 0.5 clip(a, +-10)
     step(robot, ref, action)
-    assert pol.seen[1][0, 35 + 63:35 + 92] == pytest.approx(30.0)  # the raw previous action
+    assert pol.seen[1][0, 35 + 63 : 35 + 92] == pytest.approx(30.0)  # the raw previous action
     assert pol.seen[1][0, 2] == pytest.approx(0.75) and pol.seen[1][0, 1397 + 2] == pytest.approx(0.75)  # both mimic slots live
 
 
@@ -65,8 +67,13 @@ def test_sim_robot_torque_pd_holds_the_default_pose(data_root):
 def test_runtime_refuses_a_wrong_rate_by_name(tiny_session):
     cfg = TeleopConfig(robot="fake", hands_process=False, camera=False, control_hz=100.0)
     with pytest.raises(TeleopError, match="'control_dt'"):
-        TeleopRuntime(cfg, policy=FakeTwist2(), robot=FakeRobot(), hand_driver=MockHandDriver(12),
-                      source=ReplaySource(tiny_session, transport="inproc"))
+        TeleopRuntime(
+            cfg,
+            policy=FakeTwist2(),
+            robot=FakeRobot(),
+            hand_driver=MockHandDriver(12),
+            source=ReplaySource(tiny_session, transport="inproc"),
+        )
 
 
 def test_runtime_refuses_a_wrong_model_hash_by_name(tiny_session, monkeypatch):
@@ -75,13 +82,17 @@ def test_runtime_refuses_a_wrong_model_hash_by_name(tiny_session, monkeypatch):
     monkeypatch.setattr(ct, "robot_xml_sha256", lambda name: "f" * 64)
     cfg = TeleopConfig(robot="sim", hands_process=False, camera=False)
     with pytest.raises(TeleopError, match="'robot.xml_sha256'"):
-        TeleopRuntime(cfg, policy=FakeTwist2(), hand_driver=MockHandDriver(12), source=ReplaySource(tiny_session, transport="inproc"))
+        TeleopRuntime(
+            cfg, policy=FakeTwist2(), hand_driver=MockHandDriver(12), source=ReplaySource(tiny_session, transport="inproc")
+        )
 
 
 def test_twist2_on_the_real_robot_is_refused(tiny_session):
     cfg = TeleopConfig(robot="g1", hands_process=False, camera=False)
     with pytest.raises(TeleopError, match="torque PD"):
-        TeleopRuntime(cfg, policy=FakeTwist2(), hand_driver=MockHandDriver(12), source=ReplaySource(tiny_session, transport="inproc"))
+        TeleopRuntime(
+            cfg, policy=FakeTwist2(), hand_driver=MockHandDriver(12), source=ReplaySource(tiny_session, transport="inproc")
+        )
 
 
 def test_default_policy_is_twist2_in_sim_when_the_data_has_it(data_root, tmp_path, monkeypatch):

@@ -64,13 +64,16 @@ def test_malformed_contract_names_the_field():
         PolicyContract.from_dict(d)
 
 
-@pytest.mark.parametrize(("kwargs", "field"), [
-    ({"history_length": 5}, "history_length"),
-    ({"control_dt": 0.01}, "control_dt"),
-    ({"physics_dt": 0.005}, "physics_dt"),
-    ({"robot_xml_sha256": "f" * 64}, "robot.xml_sha256"),
-    ({"observation": "teleopit_g1track"}, "observation"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"history_length": 5}, "history_length"),
+        ({"control_dt": 0.01}, "control_dt"),
+        ({"physics_dt": 0.005}, "physics_dt"),
+        ({"robot_xml_sha256": "f" * 64}, "robot.xml_sha256"),
+        ({"observation": "teleopit_g1track"}, "observation"),
+    ],
+)
 def test_mismatch_is_refused_by_name(kwargs, field):
     c = tw.contract_g1_mjlab()
     with pytest.raises(ContractMismatchError, match=f"'{field}'") as exc:

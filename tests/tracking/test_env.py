@@ -113,7 +113,7 @@ def test_observation_layout_against_mujoco():
     rel_pos = (data.body("left_knee_link").xpos - data.body("torso_link").xpos) @ torso_R
     body = term_slices(CRITIC_TERMS)["robot_body_pos_b"]
     assert body.start == 67
-    np.testing.assert_allclose(c[body][3 * 2:3 * 3], rel_pos, atol=1e-5)  # left_knee_link = tracked body 2
+    np.testing.assert_allclose(c[body][3 * 2 : 3 * 3], rel_pos, atol=1e-5)  # left_knee_link = tracked body 2
     vel = np.zeros(6)
     mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_XBODY, model.body("torso_link").id, vel, 0)
     np.testing.assert_allclose(core.robot_state().body_lin_vel_w[0, 7], vel[3:], atol=1e-6)
@@ -161,8 +161,9 @@ def test_randomisation_reaches_contacts_and_masses():
         assert m.body_mass[torso] == pytest.approx(nominal.body_mass[torso] * scale)
         np.testing.assert_allclose(m.body_inertia[torso], nominal.body_inertia[torso] * scale)
         np.testing.assert_allclose(m.body_ipos[torso], nominal.body_ipos[torso] + draw.torso_com_offset)
-        assert m.body_subtreemass[0] == pytest.approx(nominal.body_subtreemass[0] + np.sum(
-            m.body_mass[core._pi_bodies] - nominal.body_mass[core._pi_bodies]))
+        assert m.body_subtreemass[0] == pytest.approx(
+            nominal.body_subtreemass[0] + np.sum(m.body_mass[core._pi_bodies] - nominal.body_mass[core._pi_bodies])
+        )
     assert len({core.model_draws[i].foot_friction for i in range(3)}) == 3
 
 
@@ -223,8 +224,13 @@ def test_history_rows():
 
 def test_batched_matches_single_envs():
     n = 3
-    venv = gym.make_vec("Teleopit/G1Track-v0", num_envs=n, vectorization_mode="vector_entry_point", motions="builtin",
-                        randomize_initial_episode_time=False)
+    venv = gym.make_vec(
+        "Teleopit/G1Track-v0",
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        motions="builtin",
+        randomize_initial_episode_time=False,
+    )
     singles = [make() for _ in range(n)]
     vobs, _ = venv.reset(seed=10)
     sobs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
@@ -264,8 +270,10 @@ def test_with_hands_model_same_observation_at_reset_then_diverges():
     state, and its extra mass on the wrists changes the dynamics after a few steps."""
     from teleopit_envs.tracking.factory import make_g1track_vector
 
-    envs = {m: make_g1track_vector(2, history=False, rewind=False, motions="builtin", eval=True, model=m)
-            for m in ("default", "with-hands")}
+    envs = {
+        m: make_g1track_vector(2, history=False, rewind=False, motions="builtin", eval=True, model=m)
+        for m in ("default", "with-hands")
+    }
     opts = {"reset_mask": np.ones(2, bool), "clip": np.array([0, 1]), "time": np.array([0.0, 0.5])}
     obs = {m: e.reset(seed=0, options=opts)[0] for m, e in envs.items()}
     hands = envs["with-hands"].unwrapped.core.model

@@ -99,8 +99,15 @@ def test_noise_randomisation_and_reward_constants_are_mirror_invariant():
     np.testing.assert_array_equal(width[mm.POLICY_MIRROR.perm], width)  # noise ~ U(-w, w): sign flips keep it
     r = cfg.randomization
     assert {mm.partner_name(b) for b in r.pseudo_inertia_bodies} == set(r.pseudo_inertia_bodies)
-    for rng_ in (r.torso_com_offset, r.push_lin_vel, r.push_ang_vel, cfg.reset.root_pos, cfg.reset.root_rpy,
-                 cfg.reset.root_lin_vel, cfg.reset.root_ang_vel):
+    for rng_ in (
+        r.torso_com_offset,
+        r.push_lin_vel,
+        r.push_ang_vel,
+        cfg.reset.root_pos,
+        cfg.reset.root_rpy,
+        cfg.reset.root_lin_vel,
+        cfg.reset.root_ang_vel,
+    ):
         assert len(rng_) == 3  # half-widths of ranges symmetric about 0: invariant under any sign flip
     left, right = np.array(g1.PALM_POINT_OFFSETS)
     np.testing.assert_array_equal(left @ S, right)
@@ -112,11 +119,24 @@ def test_noise_randomisation_and_reward_constants_are_mirror_invariant():
 def _asymmetric_pose() -> np.ndarray:
     """Left arm raised (forward and out), right knee bent, waist yawed and rolled, a few wrist / hip angles."""
     q = g1.default_joint_pos().copy()
-    set_ = {"left_shoulder_pitch_joint": -1.4, "left_shoulder_roll_joint": 0.7, "left_shoulder_yaw_joint": 0.4,
-            "left_elbow_joint": 0.2, "left_wrist_roll_joint": 0.6, "left_wrist_yaw_joint": -0.5,
-            "right_hip_pitch_joint": -0.9, "right_knee_joint": 1.6, "right_ankle_pitch_joint": -0.5,
-            "right_hip_roll_joint": -0.25, "right_hip_yaw_joint": 0.3, "left_ankle_roll_joint": 0.15,
-            "waist_yaw_joint": 0.5, "waist_roll_joint": 0.2, "waist_pitch_joint": 0.15, "right_wrist_pitch_joint": 0.7}
+    set_ = {
+        "left_shoulder_pitch_joint": -1.4,
+        "left_shoulder_roll_joint": 0.7,
+        "left_shoulder_yaw_joint": 0.4,
+        "left_elbow_joint": 0.2,
+        "left_wrist_roll_joint": 0.6,
+        "left_wrist_yaw_joint": -0.5,
+        "right_hip_pitch_joint": -0.9,
+        "right_knee_joint": 1.6,
+        "right_ankle_pitch_joint": -0.5,
+        "right_hip_roll_joint": -0.25,
+        "right_hip_yaw_joint": 0.3,
+        "left_ankle_roll_joint": 0.15,
+        "waist_yaw_joint": 0.5,
+        "waist_roll_joint": 0.2,
+        "waist_pitch_joint": 0.15,
+        "right_wrist_pitch_joint": 0.7,
+    }
     for name, v in set_.items():
         q[g1.JOINT_NAMES.index(name)] = v
     return q
@@ -178,8 +198,11 @@ def test_fk_of_mirrored_world_state(kin):
 
 
 # ------------------------------------------------------------------------------------------------ algebra
-@pytest.mark.parametrize("m", [mm.JOINT_MIRROR, mm.ACTION_MIRROR, mm.POLICY_MIRROR, mm.CRITIC_MIRROR, mm.QPOS_MIRROR, mm.QVEL_MIRROR],
-                         ids=lambda m: m.name)
+@pytest.mark.parametrize(
+    "m",
+    [mm.JOINT_MIRROR, mm.ACTION_MIRROR, mm.POLICY_MIRROR, mm.CRITIC_MIRROR, mm.QPOS_MIRROR, mm.QVEL_MIRROR],
+    ids=lambda m: m.name,
+)
 def test_maps_are_involutions(m):
     assert m.is_involution()
     rng = np.random.default_rng(0)
@@ -200,7 +223,12 @@ def test_dims_and_history_per_frame():
     out = mm.mirror_policy_history(hist)
     for k in range(10):
         np.testing.assert_array_equal(out[:, k], mm.mirror_policy_obs(hist[:, k]))
-    obs = {"policy": hist[:, -1], "critic": rng.normal(size=(2, 299)), "policy_history": hist, "critic_history": rng.normal(size=(2, 10, 299))}
+    obs = {
+        "policy": hist[:, -1],
+        "critic": rng.normal(size=(2, 299)),
+        "policy_history": hist,
+        "critic_history": rng.normal(size=(2, 10, 299)),
+    }
     back = mm.mirror_obs_dict(mm.mirror_obs_dict(obs))
     for k, v in obs.items():
         np.testing.assert_array_equal(back[k], v)
@@ -230,12 +258,26 @@ def _random_state(rng, n=6):
     b = len(g1.TRACKED_BODIES)
     quat = lambda *s: qm.normalize(rng.normal(size=(*s, 4)))
     robot = RobotState(
-        joint_pos=rng.normal(size=(n, 29)), joint_vel=rng.normal(size=(n, 29)), body_pos_w=rng.normal(size=(n, b, 3)),
-        body_quat_w=quat(n, b), body_lin_vel_w=rng.normal(size=(n, b, 3)), body_ang_vel_w=rng.normal(size=(n, b, 3)),
-        base_lin_vel_b=rng.normal(size=(n, 3)), base_ang_vel_b=rng.normal(size=(n, 3)), pelvis_quat_w=quat(n),
-        last_action=rng.normal(size=(n, 29)), default_joint_pos=g1.default_joint_pos() + rng.uniform(-0.01, 0.01, (n, 29)))
-    ref = ReferenceFrame(rng.normal(size=(n, 29)), rng.normal(size=(n, 29)), rng.normal(size=(n, b, 3)), quat(n, b),
-                         rng.normal(size=(n, b, 3)), rng.normal(size=(n, b, 3)))
+        joint_pos=rng.normal(size=(n, 29)),
+        joint_vel=rng.normal(size=(n, 29)),
+        body_pos_w=rng.normal(size=(n, b, 3)),
+        body_quat_w=quat(n, b),
+        body_lin_vel_w=rng.normal(size=(n, b, 3)),
+        body_ang_vel_w=rng.normal(size=(n, b, 3)),
+        base_lin_vel_b=rng.normal(size=(n, 3)),
+        base_ang_vel_b=rng.normal(size=(n, 3)),
+        pelvis_quat_w=quat(n),
+        last_action=rng.normal(size=(n, 29)),
+        default_joint_pos=g1.default_joint_pos() + rng.uniform(-0.01, 0.01, (n, 29)),
+    )
+    ref = ReferenceFrame(
+        rng.normal(size=(n, 29)),
+        rng.normal(size=(n, 29)),
+        rng.normal(size=(n, b, 3)),
+        quat(n, b),
+        rng.normal(size=(n, b, 3)),
+        rng.normal(size=(n, b, 3)),
+    )
     return robot, ref
 
 
@@ -398,8 +440,18 @@ def _fully_symmetrised(model: mujoco.MjModel) -> mujoco.MjModel:
     return m
 
 
-_SYM_FIELDS = ("body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_inertia", "geom_pos", "geom_quat",
-               "geom_size", "site_pos")
+_SYM_FIELDS = (
+    "body_pos",
+    "body_quat",
+    "body_ipos",
+    "body_iquat",
+    "body_mass",
+    "body_inertia",
+    "geom_pos",
+    "geom_quat",
+    "geom_size",
+    "site_pos",
+)
 
 
 def _symmetrise_core(core) -> None:
@@ -407,7 +459,11 @@ def _symmetrise_core(core) -> None:
     sym = _fully_symmetrised(core.model)
     for field in _SYM_FIELDS:
         core.batch.expand(field)[:] = getattr(sym, field)
-    core._nominal_ipos, core._nominal_mass, core._nominal_inertia = sym.body_ipos.copy(), sym.body_mass.copy(), sym.body_inertia.copy()
+    core._nominal_ipos, core._nominal_mass, core._nominal_inertia = (
+        sym.body_ipos.copy(),
+        sym.body_mass.copy(),
+        sym.body_inertia.copy(),
+    )
     core.batch.set_const()
 
 
@@ -415,8 +471,15 @@ def test_stock_model_asymmetries_are_the_documented_ones(kin):
     model, _ = kin
     found = mm.model_asymmetries(model)
     assert set(found) == {
-        "body_pos left_shoulder_pitch_link", "body_inertia left_knee_link", "body_ipos waist_yaw_link", "body_inertia waist_yaw_link",
-        "body_ipos waist_roll_link", "body_ipos torso_link", "body_inertia torso_link", "geom left_foot1_collision", "site imu_in_torso",
+        "body_pos left_shoulder_pitch_link",
+        "body_inertia left_knee_link",
+        "body_ipos waist_yaw_link",
+        "body_inertia waist_yaw_link",
+        "body_ipos waist_roll_link",
+        "body_ipos torso_link",
+        "body_inertia torso_link",
+        "geom left_foot1_collision",
+        "site imu_in_torso",
     }, found
     assert found["body_pos left_shoulder_pitch_link"] == pytest.approx(SHOULDER_ASYMMETRY_M, rel=1e-6)
     assert mm.model_asymmetries(_fully_symmetrised(model)) == {}

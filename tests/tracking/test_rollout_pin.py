@@ -57,17 +57,42 @@ def _summary(r: dict[str, np.ndarray]) -> dict[str, float]:
 
 
 # Train mode with frequent pushes, short episodes, and three envs started just before their clip's end.
-TRAIN = {"n": 8, "eval_": False, "options": {"clip": [0, 1, -1, -1, 4, -1, 3, -1], "time": [10.9, 10.44, -1, -1, 12.14, -1, -1, -1]},
-             "randomization__push_interval_s": (0.1, 0.3), "episode_length_s": 0.6}
+TRAIN = {
+    "n": 8,
+    "eval_": False,
+    "options": {"clip": [0, 1, -1, -1, 4, -1, 3, -1], "time": [10.9, 10.44, -1, -1, 12.14, -1, -1, -1]},
+    "randomization__push_interval_s": (0.1, 0.3),
+    "episode_length_s": 0.6,
+}
 EVAL = {"n": 4, "eval_": True, "options": None, "episode_length_s": 0.6}
 
 EXPECTED = {
-    "train": {"reward": -582.4890240352144, "reward_abs": 29.06443439300356, "policy": 46625.05410234753,
-              "critic": 237879.24283073127, "policy_history": 299297.44286831934, "critic_history": 461362.2275590491,
-              "qpos": 37107.615047072126, "done": 14, "terminated": 6, "clip": 17862, "episode_step": 143254},
-    "eval": {"reward": -161.66863557452479, "reward_abs": 12.182284954389974, "policy": 10417.774675216937,
-             "critic": 113398.88895424265, "policy_history": 147278.34268234554, "critic_history": 229992.58658310893,
-             "qpos": 17916.02889942678, "done": 4, "terminated": 0, "clip": 13560, "episode_step": 74500},
+    "train": {
+        "reward": -582.4890240352144,
+        "reward_abs": 29.06443439300356,
+        "policy": 46625.05410234753,
+        "critic": 237879.24283073127,
+        "policy_history": 299297.44286831934,
+        "critic_history": 461362.2275590491,
+        "qpos": 37107.615047072126,
+        "done": 14,
+        "terminated": 6,
+        "clip": 17862,
+        "episode_step": 143254,
+    },
+    "eval": {
+        "reward": -161.66863557452479,
+        "reward_abs": 12.182284954389974,
+        "policy": 10417.774675216937,
+        "critic": 113398.88895424265,
+        "policy_history": 147278.34268234554,
+        "critic_history": 229992.58658310893,
+        "qpos": 17916.02889942678,
+        "done": 4,
+        "terminated": 0,
+        "clip": 13560,
+        "episode_step": 74500,
+    },
 }
 
 

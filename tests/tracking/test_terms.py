@@ -22,13 +22,30 @@ def make_robot(pos=None, quat=None, n=1):
     pos = rng.normal(size=(n, B, 3)) * 0.3 + np.array([0, 0, 0.8]) if pos is None else pos
     quat = np.tile([1.0, 0, 0, 0], (n, B, 1)) if quat is None else quat
     z = np.zeros((n, 3))
-    return RobotState(np.zeros((n, J)), np.zeros((n, J)), pos, quat, np.zeros((n, B, 3)), np.zeros((n, B, 3)), z, z,
-                      np.tile([1.0, 0, 0, 0], (n, 1)), np.zeros((n, J)), np.zeros((n, J)))
+    return RobotState(
+        np.zeros((n, J)),
+        np.zeros((n, J)),
+        pos,
+        quat,
+        np.zeros((n, B, 3)),
+        np.zeros((n, B, 3)),
+        z,
+        z,
+        np.tile([1.0, 0, 0, 0], (n, 1)),
+        np.zeros((n, J)),
+        np.zeros((n, J)),
+    )
 
 
 def ref_from(robot):
-    return ReferenceFrame(robot.joint_pos.copy(), robot.joint_vel.copy(), robot.body_pos_w.copy(), robot.body_quat_w.copy(),
-                          robot.body_lin_vel_w.copy(), robot.body_ang_vel_w.copy())
+    return ReferenceFrame(
+        robot.joint_pos.copy(),
+        robot.joint_vel.copy(),
+        robot.body_pos_w.copy(),
+        robot.body_quat_w.copy(),
+        robot.body_lin_vel_w.copy(),
+        robot.body_ang_vel_w.copy(),
+    )
 
 
 def test_dimensions():

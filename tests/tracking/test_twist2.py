@@ -22,8 +22,13 @@ def quat_axis(axis: str, angle: float) -> np.ndarray:
     return q
 
 
-def reference(pelvis_quat: np.ndarray, pelvis_pos=(0.1, 0.2, 0.78), lin_vel_w=(0.0, 0.0, 0.0), ang_vel_w=(0.0, 0.0, 0.0),
-              joint_pos: np.ndarray | None = None) -> ReferenceFrame:
+def reference(
+    pelvis_quat: np.ndarray,
+    pelvis_pos=(0.1, 0.2, 0.78),
+    lin_vel_w=(0.0, 0.0, 0.0),
+    ang_vel_w=(0.0, 0.0, 0.0),
+    joint_pos: np.ndarray | None = None,
+) -> ReferenceFrame:
     """A batch-1 reference with the pelvis (body 0) set; other bodies far away so a wrong index shows."""
     body_pos = np.full((1, B, 3), 9.0)
     body_quat = np.tile(quat_axis("x", 1.0), (1, B, 1))
@@ -36,15 +41,29 @@ def reference(pelvis_quat: np.ndarray, pelvis_pos=(0.1, 0.2, 0.78), lin_vel_w=(0
 def robot(joint_pos: np.ndarray, joint_vel: np.ndarray, gyro=(0.4, -0.8, 1.2), pelvis_quat=None) -> RobotState:
     pq = np.array([1.0, 0, 0, 0]) if pelvis_quat is None else pelvis_quat
     z3 = np.zeros((1, 3))
-    return RobotState(joint_pos[None], joint_vel[None], np.zeros((1, B, 3)), np.tile([1.0, 0, 0, 0], (1, B, 1)),
-                      np.zeros((1, B, 3)), np.zeros((1, B, 3)), z3, np.array([gyro]), pq[None], np.full((1, J), 99.0),
-                      np.full((1, J), 99.0))
+    return RobotState(
+        joint_pos[None],
+        joint_vel[None],
+        np.zeros((1, B, 3)),
+        np.tile([1.0, 0, 0, 0], (1, B, 1)),
+        np.zeros((1, B, 3)),
+        np.zeros((1, B, 3)),
+        z3,
+        np.array([gyro]),
+        pq[None],
+        np.full((1, J), 99.0),
+        np.full((1, J), 99.0),
+    )
 
 
 def test_layout_is_35_92_10x127_35():
     assert (tw.MIMIC_DIM, tw.PROPRIO_DIM, tw.FRAME_DIM, tw.OBS_DIM) == (35, 92, 127, 1432)
-    assert (tw.CURRENT_MIMIC, tw.PROPRIO, tw.HISTORY, tw.FUTURE_MIMIC) == (slice(0, 35), slice(35, 127), slice(127, 1397),
-                                                                          slice(1397, 1432))
+    assert (tw.CURRENT_MIMIC, tw.PROPRIO, tw.HISTORY, tw.FUTURE_MIMIC) == (
+        slice(0, 35),
+        slice(35, 127),
+        slice(127, 1397),
+        slice(1397, 1432),
+    )
 
 
 def test_roll_pitch_formulas():
@@ -134,8 +153,14 @@ def test_history_reset_of_one_row_only():
 
 
 def test_pd_torque_hand_values_and_clip():
-    tau = pd_torque(np.array([[1.0, 0.0]]), np.array([[0.5, 0.0]]), np.array([[2.0, -3.0]]), np.array([100.0, 40.0]),
-                    np.array([2.0, 5.0]), np.array([30.0, 100.0]))
+    tau = pd_torque(
+        np.array([[1.0, 0.0]]),
+        np.array([[0.5, 0.0]]),
+        np.array([[2.0, -3.0]]),
+        np.array([100.0, 40.0]),
+        np.array([2.0, 5.0]),
+        np.array([30.0, 100.0]),
+    )
     assert tau[0] == pytest.approx([30.0, 15.0])  # 100*0.5 - 2*2 = 46 -> clipped at 30; 0 - 5*(-3) = 15
 
 

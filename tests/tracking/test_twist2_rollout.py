@@ -38,8 +38,9 @@ def rollout(policy_name: str, clip_file: str, seconds: float = 10.0):
     return float(np.mean(errors)), float(np.max(heights)), cause
 
 
-@pytest.mark.parametrize("clip", ["motions/g1_twist2_pico_pkl/0807_yanjie_walk_001.pkl",
-                                  "motions/g1_twist2_pico_pkl/0807_yanjie_walk_003.pkl"])
+@pytest.mark.parametrize(
+    "clip", ["motions/g1_twist2_pico_pkl/0807_yanjie_walk_001.pkl", "motions/g1_twist2_pico_pkl/0807_yanjie_walk_003.pkl"]
+)
 def test_twist2_holds_a_pico_walk_for_10_s_on_our_g1(data_root, clip):
     err, height, cause = rollout("twist2", clip)
     assert cause is None  # no termination under our rules (tilt reading, end effectors included)
