@@ -11,7 +11,7 @@ export TELEOPIT_DATA ?= $(if $(wildcard $(DATA)),$(DATA),)
 export MENAGERIE_ROOT ?= $(if $(wildcard $(DATA)/menagerie),$(DATA)/menagerie,)
 export MUJOCO_GL ?= egl
 
-.PHONY: venv browser demo test lerobot-venv lerobot-venv-try clean
+.PHONY: venv browser demo lint test lerobot-venv lerobot-venv-try clean
 
 # [video] (MediaPipe, for `teleopit hands from-video`) pins protobuf<5, which would downgrade onnx and
 # tensorboard: it is installed without its pins, plus what it imports (docs/hands_dex_video.md).
@@ -42,8 +42,14 @@ browser:
 	@command -v Xvfb >/dev/null || apt-get install -y -qq --no-install-recommends xvfb xauth \
 		|| echo "Xvfb not installed: the MuJoCo-window test will skip" >&2
 
+# Lint and format are checked before the tests (CI runs `make test`): `make lint` alone to check, and
+# `$(VENV)/bin/ruff format .` to apply the format (ruff is pinned in the dev extra).
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
 # pytest's exit 5 ("no tests collected") is a failure, not a pass.
-test: venv browser lerobot-venv-try
+test: venv lint browser lerobot-venv-try
 	$(PY) -m pytest -q tests; rc=$$?; if [ $$rc -eq 5 ]; then echo "pytest collected no tests" >&2; exit 1; fi; exit $$rc
 
 # The real `lerobot` (0.6.1, Python >= 3.12) in its own venv, for tests/teleop/test_lerobot_roundtrip.py, which
