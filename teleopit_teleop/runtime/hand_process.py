@@ -69,15 +69,14 @@ class HandRelax:
 
 def retarget_row(row: np.ndarray, retargeters: list, q: np.ndarray) -> np.ndarray:
     """Update ``q`` (both hands' active joints) from one in-channel row; inactive or bad hands hold."""
-    from teleopit_envs.hands.keypoints import check_keypoints, mirror_left_to_right, openxr26_to_mediapipe21, to_wrist_frame
+    from teleopit_envs.hands.keypoints import check_keypoints, match_side, openxr26_to_mediapipe21, to_wrist_frame
 
     n = len(q) // 2
-    for k in range(2):
+    for k, side in enumerate(("left", "right")):
         if row[156 + k] <= 0:
             continue
         kp = openxr26_to_mediapipe21(row[k * 78 : (k + 1) * 78].reshape(26, 3))
-        if k == 0:
-            kp = mirror_left_to_right(kp)  # a left hand drives the (right-hand) model mirrored
+        kp = match_side(kp, side, retargeters[k].kin.hand.config.side)  # mirrored only onto a model of the other side
         if check_keypoints(kp):
             q[k * n : (k + 1) * n] = retargeters[k].retarget(to_wrist_frame(kp)).q
     return q
@@ -89,9 +88,11 @@ def hand_process_main(in_name: str, out_name: str, stop_name: str, n: int, q0: l
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     from teleopit_envs.hands import SlsqpRetargeter, SolverSettings
+    from teleopit_envs.hands.sides import side_hands
 
     settings = SolverSettings(max_iter=max_iter, output_ema=0.92)
-    retargeters = [SlsqpRetargeter(hand, settings=settings) for _ in range(2)]
+    retargeters = [SlsqpRetargeter(h, settings=settings) for h in side_hands(hand)]  # left model, right model
+    print(f"hand process: left hand -> {retargeters[0].hand.name}, right hand -> {retargeters[1].hand.name}", flush=True)
     ch_in = ShmLatestArray((IN_SIZE,), name=in_name)
     ch_out = ShmLatestArray((n,), name=out_name)
     ch_stop = ShmLatestArray((1,), name=stop_name)
