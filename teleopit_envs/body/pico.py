@@ -1,7 +1,7 @@
 """PICO / XRoboToolkit body (24 SMPL-order joints) to :class:`HumanFrame`.
 
 Poses arrive as ``x, y, z, qx, qy, qz, qw`` in Unity's Y-up space; they are converted once,
-here, with the project's Unity converter (:mod:`teleopit_teleop.frames`: ``p' = M p``,
+here, with the project's Unity converter (:mod:`teleopit_envs.xr.unity`: ``p' = M p``,
 ``q' = (w, M v)``). A zero-norm quaternion marks an untracked joint (``joint_valid`` False).
 The SMPL rest pose is the T-pose with every global orientation identity, facing +Y after conversion.
 """
@@ -12,14 +12,10 @@ import numpy as np
 
 from teleopit_envs.body.errors import BodyInputError
 from teleopit_envs.body.frame import HumanFrame
+from teleopit_envs.xr.skeleton import SMPL_JOINT_NAMES
+from teleopit_envs.xr.unity import unity_pose7_to_zup
 
 PICO_FACING_W = (0.0, 1.0, 0.0)
-
-
-def _smpl_names() -> tuple[str, ...]:
-    from teleopit_teleop.skeleton import SMPL_JOINT_NAMES
-
-    return SMPL_JOINT_NAMES
 
 
 def pico_body_to_frame(timestamp_s: float, body_pose7_u: np.ndarray, head_pose7_u: np.ndarray | None = None) -> HumanFrame:
@@ -33,9 +29,7 @@ def pico_body_to_frame(timestamp_s: float, body_pose7_u: np.ndarray, head_pose7_
     Raises:
         BodyInputError: wrong shapes.
     """
-    from teleopit_teleop.frames import unity_pose7_to_zup
-
-    names = _smpl_names()
+    names = SMPL_JOINT_NAMES
     body = np.asarray(body_pose7_u, dtype=np.float64)
     if body.shape != (len(names), 7):
         raise BodyInputError(f"PICO body: body_pose7_u has shape {body.shape}, expected ({len(names)}, 7)")
@@ -52,7 +46,7 @@ def pico_body_to_frame(timestamp_s: float, body_pose7_u: np.ndarray, head_pose7_
 
 
 def xr_frame_to_human(frame: object) -> HumanFrame | None:
-    """A teleop :class:`~teleopit_teleop.xr_frame.XRFrame` (already Z up) as a :class:`HumanFrame`.
+    """An :class:`~teleopit_envs.xr.frame.XRFrame` (already Z up) as a :class:`HumanFrame`.
 
     Returns ``None`` when the frame carries no body. The joints are the SMPL 24 unless the frame
     names others in ``body_joint_names`` (a BVH skeleton from a mocap source).
@@ -61,7 +55,7 @@ def xr_frame_to_human(frame: object) -> HumanFrame | None:
     body_quat = getattr(frame, "body_quat_w", None)
     if body_pos is None or body_quat is None:
         return None
-    names = getattr(frame, "body_joint_names", None) or _smpl_names()
+    names = getattr(frame, "body_joint_names", None) or SMPL_JOINT_NAMES
     return HumanFrame(
         timestamp_s=frame.timestamp_ns * 1e-9,
         joint_names=names,
@@ -75,6 +69,6 @@ def xr_frame_to_human(frame: object) -> HumanFrame | None:
 
 def smpl_rest_frame() -> HumanFrame:
     """The SMPL T-pose calibration frame: every global orientation identity (positions unused)."""
-    names = _smpl_names()
+    names = SMPL_JOINT_NAMES
     n = len(names)
     return HumanFrame(0.0, names, np.zeros((n, 3)), np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), np.ones(n, dtype=bool))

@@ -9,7 +9,7 @@ Formats:
   unpickler that admits only numpy array reconstruction);
 * a teleop session ``.mcap`` (``teleopit teleop --record``): one frame per ``/xr/raw``
   message, parsed by the bridge's own ``parse_tracking``; the chosen hand's 26 OpenXR joints
-  go through ``teleopit_teleop.frames`` (Unity -> Z up, as the runtime does) and
+  go through ``teleopit_envs.xr.unity`` (Unity -> Z up, as the runtime does) and
   ``openxr26_to_mediapipe21``; times are the messages' log times, fps their median spacing.
   It carries both hands: ``side`` picks one (default right).
 
@@ -21,13 +21,18 @@ counted, never a crash.
 from __future__ import annotations
 
 import io
+import json
 import pickle
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
 
 from teleopit_envs.hands.keypoints import check_keypoints, openxr26_to_mediapipe21
+from teleopit_envs.xr.tracking import XR_RAW_TOPIC, TrackingError, parse_tracking
+from teleopit_envs.xr.unity import unity_to_xr_frame
 
 
 class RecordingError(ValueError):
@@ -125,8 +130,8 @@ def load_session_recording(path: str | Path, side: str = "right", fps: float = 3
     """Read one hand of a teleop session ``.mcap`` (its ``/xr/raw`` topic).
 
     Each ``/xr/raw`` message is one frame: its ``tracking`` object is parsed with
-    :func:`teleopit_teleop.bridge.tracking.parse_tracking`, converted with
-    :func:`teleopit_teleop.frames.unity_to_xr_frame` (Unity -> Z up; a hand with a
+    :func:`teleopit_envs.xr.tracking.parse_tracking`, converted with
+    :func:`teleopit_envs.xr.unity.unity_to_xr_frame` (Unity -> Z up; a hand with a
     zero-norm joint quaternion becomes inactive) and the hand's 26 joint positions with
     :func:`~teleopit_envs.hands.keypoints.openxr26_to_mediapipe21`. A message that does not
     parse, or whose hand is absent or inactive, is a bad frame (held and counted).
@@ -148,26 +153,18 @@ def load_session_recording(path: str | Path, side: str = "right", fps: float = 3
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path}: no such file")
-    import json
-
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
-    # teleop is imported here, not at module level: the hands package works without it
-    from teleopit_teleop.bridge.tracking import TrackingError, parse_tracking
-    from teleopit_teleop.frames import unity_to_xr_frame
-    from teleopit_teleop.recording.topics import XR_RAW
-
     rows: list[tuple[int, bytes]] = []
     try:
         with open(path, "rb") as fh:
             reader = make_reader(fh)
-            rows = [(m.log_time, bytes(m.data)) for _s, _c, m in reader.iter_messages(topics=[XR_RAW])]
+            rows = [(m.log_time, bytes(m.data)) for _s, _c, m in reader.iter_messages(topics=[XR_RAW_TOPIC])]
             topics = _session_topics(reader) if not rows else ""
     except (McapError, EOFError, ValueError) as err:
         raise RecordingError(f"{path}: not a readable MCAP file ({type(err).__name__}: {err})") from err
     if not rows:
-        raise RecordingError(f"{path}: no message on topic {XR_RAW!r} (the headset's raw tracking); topics in the file: {topics}")
+        raise RecordingError(
+            f"{path}: no message on topic {XR_RAW_TOPIC!r} (the headset's raw tracking); topics in the file: {topics}"
+        )
     rows.sort(key=lambda r: r[0])  # log-time order (an unindexed file is read in write order)
     frames: list[np.ndarray | None] = []
     for _t, data in rows:
@@ -186,7 +183,7 @@ def load_session_recording(path: str | Path, side: str = "right", fps: float = 3
     steps = np.diff(log_ns)
     steps = steps[steps > 0]
     rate = 1e9 / float(np.median(steps)) if len(steps) else float(fps)
-    rec = sanitize_frames(frames, rate, f"{path} ({XR_RAW}, {side} hand)")
+    rec = sanitize_frames(frames, rate, f"{path} ({XR_RAW_TOPIC}, {side} hand)")
     return HandRecording(rec.keypoints, rec.fps, rec.bad, rec.source, side=side, times_s=times_s)
 
 

@@ -17,9 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from teleopit_envs.xr.tracking import XR_RAW_TOPIC, TrackingError, parse_tracking
+
 ROBOT_STATE = "/robot/state"
 REFERENCE_ACTION = "/reference/action"
-XR_RAW = "/xr/raw"
+XR_RAW = XR_RAW_TOPIC
 CAMERA_NECK = "/camera/neck/compressed"
 EVENTS = "/events"
 
@@ -188,8 +190,6 @@ def _pose(p7: np.ndarray) -> dict[str, dict[str, float]]:
 
 def tracking_poses(tracking: dict[str, Any]) -> dict[str, Any] | None:
     """The numeric ``poses_u`` of a wire Tracking object (``None`` if it does not parse)."""
-    from teleopit_teleop.bridge.tracking import TrackingError, parse_tracking
-
     try:
         t = parse_tracking(tracking)
     except (TrackingError, ValueError, TypeError):

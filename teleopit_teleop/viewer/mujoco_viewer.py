@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from teleopit_teleop.shm_channel import ShmLatestArray
+from teleopit_teleop.viewer.status import EXIT_BAD_ROWS, FAILED, STATUS_DIM, S, mark_ready, mark_update
 
 
 def display_error() -> str | None:
@@ -36,11 +37,11 @@ def mujoco_viewer_main(robot_name: str, ref_name: str, status_name: str, stop_na
                        num_hand_joints: int, config, parent_pid: int) -> None:  # fmt: skip
     """Child entry point (see the module docstring)."""
     os.environ.pop("MUJOCO_GL", None)  # the window uses GLFW; an inherited MUJOCO_GL=egl is for offscreen rendering
+    # mujoco (and the modules that import it) only now: the GL backend is chosen at its import
     import mujoco
     import mujoco.viewer
 
     from teleopit_teleop.viewer.model import RowToQpos, build_viewer_model, row_dim
-    from teleopit_teleop.viewer.process import EXIT_BAD_ROWS, FAILED, STATUS_DIM, S, mark_ready, mark_update
     from teleopit_teleop.viewer.scene import REFERENCE_OPACITY
 
     status_ch = ShmLatestArray((STATUS_DIM,), name=status_name)

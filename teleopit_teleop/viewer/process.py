@@ -16,23 +16,30 @@ with it, and a killed child takes its sockets with it (no separate server proces
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
+import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
+from tornado.ioloop import PeriodicCallback
 
 from teleopit_teleop.shm_channel import ShmLatestArray, stop_child
-from teleopit_teleop.viewer.model import row_dim
-
-#: The child's status vector (float64 shared memory), by field; times are ``time.monotonic()`` (system-wide).
-STATUS_FIELDS = ("state", "zmq_port", "web_port", "updates", "skipped", "clients", "load_s", "commands",
-                 "cpu_ready_s", "cpu_s", "t_ready", "t_last")  # fmt: skip
-S = {name: i for i, name in enumerate(STATUS_FIELDS)}
-STATUS_DIM = len(STATUS_FIELDS)
-STARTING, READY, FAILED = 0.0, 1.0, -1.0
-#: Exit code of a child whose model does not fit the rows it was given.
-EXIT_BAD_ROWS = 3
+from teleopit_teleop.viewer.model import build_viewer_model, row_dim
+from teleopit_teleop.viewer.mujoco_viewer import mujoco_viewer_main
+from teleopit_teleop.viewer.scene import RobotScene
+from teleopit_teleop.viewer.server import LocalMeshcatServer
+from teleopit_teleop.viewer.status import (
+    EXIT_BAD_ROWS,
+    FAILED,
+    READY,
+    STATUS_DIM,
+    STATUS_FIELDS,
+    S,
+    mark_ready,
+    mark_update,
+)
 
 
 @dataclass(frozen=True)
@@ -65,22 +72,6 @@ class ViewerConfig:
             raise ValueError(f"ViewerConfig.mesh_cell_m must be in [0, 0.05], got {self.mesh_cell_m}")
 
 
-def mark_ready(status: np.ndarray, load_s: float, zmq_port: int = 0, web_port: int = 0, commands: int = 0) -> None:
-    """Fill ``status`` for a child that has just become ready."""
-    status[:] = 0.0
-    now, cpu = time.monotonic(), time.process_time()
-    for name, value in (("state", READY), ("zmq_port", zmq_port), ("web_port", web_port), ("load_s", load_s),
-                        ("commands", commands), ("cpu_ready_s", cpu), ("cpu_s", cpu), ("t_ready", now), ("t_last", now)):  # fmt: skip
-        status[S[name]] = value
-
-
-def mark_update(status: np.ndarray, clients: int, commands: int) -> None:
-    """Count one drawing update in ``status``."""
-    status[S["updates"]] += 1
-    status[S["clients"]], status[S["commands"]] = clients, commands
-    status[S["cpu_s"]], status[S["t_last"]] = time.process_time(), time.monotonic()
-
-
 def robot_row(meas) -> np.ndarray:
     """The state row of a :class:`~teleopit_teleop.robot.base.RobotMeasurement` (root 7, body 29, hands, neck 2)."""
     return np.concatenate([meas.root_pos_w, meas.root_quat_w, meas.joint_pos, meas.hand_pos, meas.neck_pos])
@@ -91,14 +82,6 @@ def viewer_process_main(robot_name: str, ref_name: str, status_name: str, stop_n
     """Child entry point (see the module docstring)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
-    import sys
-
-    from tornado.ioloop import PeriodicCallback
-
-    from teleopit_teleop.viewer.model import build_viewer_model
-    from teleopit_teleop.viewer.scene import RobotScene
-    from teleopit_teleop.viewer.server import LocalMeshcatServer
-
     status_ch = ShmLatestArray((STATUS_DIM,), name=status_name)
     stop_ch = ShmLatestArray((1,), name=stop_name)
     status = np.zeros(STATUS_DIM)
@@ -188,15 +171,10 @@ class ViewerProcess:
 
     def start(self) -> None:
         """Spawn the child (a restart gets fresh ports; meshcat's search usually finds the same ones)."""
-        import multiprocessing as mp
-
         self.stop_flag.publish(np.zeros(1))
         self.status.publish(np.zeros(STATUS_DIM))
         ctx = mp.get_context("spawn")
-        if self.kind == "mujoco":
-            from teleopit_teleop.viewer.mujoco_viewer import mujoco_viewer_main as target
-        else:
-            target = viewer_process_main
+        target = mujoco_viewer_main if self.kind == "mujoco" else viewer_process_main
         self.process = ctx.Process(target=target, name=f"teleop-viewer-{self.kind}", daemon=True,
                                    args=(self.robot.name, self.reference.name, self.status.name, self.stop_flag.name,
                                          self.hand, self.num_hand_joints, self.config, os.getpid()))  # fmt: skip
