@@ -31,11 +31,11 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
 from teleopit_envs.math import quat as qm
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots import g1_kinematics as g1k
 from teleopit_envs.tracking.state import ANCHOR_INDEX, ReferenceFrame
 
 LEG_JOINTS = slice(0, 12)  # hips, knees, ankles in the G1 model order
@@ -80,27 +80,12 @@ class RefPose:
     joint_pos: np.ndarray
 
 
-class G1Kinematics:
-    """Forward kinematics of the bare G1 for the 14 tracked bodies (one ``mj_kinematics`` per call)."""
-
-    def __init__(self) -> None:
-        from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
-
-        self.model = build_kinematic_model()
-        self.data = mujoco.MjData(self.model)
-        idx = G1Indices.from_model(self.model)
-        self.qpos_adr = idx.qpos_adr
-        self.bodies = idx.tracked_body_ids
-        self.joint_range = idx.joint_range
+class G1Kinematics(g1k.G1Kinematics):
+    """The bare G1's forward kinematics (:mod:`teleopit_envs.robots.g1_kinematics`) of a :class:`RefPose`."""
 
     def __call__(self, pose: RefPose) -> tuple[np.ndarray, np.ndarray]:
-        """(14, 3) body positions and (14, 4) orientations in the world."""
-        d = self.data
-        d.qpos[:3] = pose.root_pos_w
-        d.qpos[3:7] = pose.root_quat_w
-        d.qpos[self.qpos_adr] = pose.joint_pos
-        mujoco.mj_kinematics(self.model, d)
-        return d.xpos[self.bodies].copy(), d.xquat[self.bodies].copy()
+        """(14, 3) tracked-body positions and (14, 4) orientations (w,x,y,z) in the world."""
+        return self.tracked_body_poses(pose.root_pos_w, pose.root_quat_w, pose.joint_pos)
 
 
 def _yaw_quat(angle: float) -> np.ndarray:

@@ -7,34 +7,22 @@ The rest pose is the G1 with identity root and zero joints (facing +X).
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
 from teleopit_envs.body.frame import HumanFrame, HumanMotion
 from teleopit_envs.motion.clip import MotionClip
 
 
-def _model() -> tuple[mujoco.MjModel, np.ndarray]:
-    from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
-
-    model = build_kinematic_model()
-    return model, G1Indices.from_model(model).qpos_adr
-
-
 def clip_to_human_motion(clip: MotionClip) -> HumanMotion:
     """FK of every G1 body of ``clip`` as a :class:`HumanMotion` (bodies 1.. as joints)."""
-    model, qadr = _model()
+    from teleopit_envs.robots.g1_kinematics import G1Kinematics
+
+    kin = G1Kinematics()
+    model = kin.model
     clip = clip.in_model_order()
-    data = mujoco.MjData(model)
-    names = tuple(model.body(i).name for i in range(1, model.nbody))
-    t = clip.num_frames
-    pos, quat = np.empty((t, len(names), 3)), np.empty((t, len(names), 4))
-    for k in range(t):
-        data.qpos[:3], data.qpos[3:7], data.qpos[qadr] = clip.root_pos[k], clip.root_quat_wxyz[k], clip.joint_pos[k]
-        mujoco.mj_kinematics(model, data)
-        pos[k], quat[k] = data.xpos[1:], data.xquat[1:]
-    data.qpos[:] = 0.0
-    data.qpos[3] = 1.0
-    mujoco.mj_kinematics(model, data)
-    rest = HumanFrame(0.0, names, data.xpos[1:].copy(), data.xquat[1:].copy(), np.ones(len(names), dtype=bool))
+    bodies = np.arange(1, model.nbody)
+    names = tuple(model.body(int(i)).name for i in bodies)
+    pos, quat, _ = kin.poses_over_time(clip.root_pos, clip.root_quat_wxyz, clip.joint_pos, body_ids=bodies)
+    d = kin.set_pose(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(len(kin.idx.qpos_adr)))
+    rest = HumanFrame(0.0, names, d.xpos[1:].copy(), d.xquat[1:].copy(), np.ones(len(names), dtype=bool))
     return HumanMotion(clip.name, clip.fps, names, pos, quat, rest, np.zeros((0, 3)), clip.source)

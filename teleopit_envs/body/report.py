@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-import mujoco
 import numpy as np
 
 from teleopit_envs.body.ik_model import IkModel
@@ -52,20 +51,17 @@ class BodyReport:
 
 
 def foot_kinematics(clip: MotionClip, ik: IkModel) -> tuple[np.ndarray, np.ndarray]:
-    """Per foot: lowest capsule height (T, 2) and foot-site positions (T, 2, 3)."""
-    model = ik.model
-    data = mujoco.MjData(model)
+    """Per foot: lowest capsule height (T, 2) and foot-site positions (T, 2, 3), world frame."""
+    from teleopit_envs.robots.g1_kinematics import G1Kinematics
+
+    kin = G1Kinematics(ik.model)
     clip = clip.in_model_order()
-    names = [model.geom(int(g)).name for g in ik.foot_geom_ids]
+    names = [ik.model.geom(int(g)).name for g in ik.foot_geom_ids]
     left = np.array([n.startswith("left") for n in names])
     low = np.empty((clip.num_frames, 2))
     sites = np.empty((clip.num_frames, 2, 3))
     g = ik.foot_geom_ids
-    for k in range(clip.num_frames):
-        data.qpos[:3] = clip.root_pos[k]
-        data.qpos[3:7] = clip.root_quat_wxyz[k]
-        data.qpos[ik.qpos_adr] = clip.joint_pos[k]
-        mujoco.mj_kinematics(model, data)
+    for k, data in enumerate(kin.frames(clip.root_pos, clip.root_quat_wxyz, clip.joint_pos)):
         z = data.geom_xpos[g, 2] - np.abs(data.geom_xmat[g, 8]) * ik.foot_geom_halflen - ik.foot_geom_radius
         low[k] = z[left].min(), z[~left].min()
         sites[k] = data.site_xpos[ik.foot_site_ids]

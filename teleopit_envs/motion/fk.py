@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
-import mujoco
 import numpy as np
 
 from teleopit_envs.motion.clip import MotionClip
@@ -15,34 +13,14 @@ from teleopit_envs.paths import cache_dir
 _FK_VERSION = 1
 
 
-@lru_cache(maxsize=1)
-def _kinematic_model() -> tuple[mujoco.MjModel, np.ndarray, np.ndarray, np.ndarray]:
-    from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
-
-    model = build_kinematic_model()
-    idx = G1Indices.from_model(model)
-    feet = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, s) for s in ("left_foot", "right_foot")])
-    return model, idx.qpos_adr, idx.tracked_body_ids, feet
-
-
 def _run_fk(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(T,14,3) body positions, (T,14,4) body quats, (T,2) foot-site heights in the world."""
-    model, qadr, bodies, feet = _kinematic_model()
+    """(T,14,3) tracked-body positions, (T,14,4) their quats, (T,2) foot-site heights, in the world."""
+    from teleopit_envs.robots.g1_kinematics import G1Kinematics
+
+    kin = G1Kinematics()
     clip = clip.in_model_order()
-    data = mujoco.MjData(model)
-    t = clip.num_frames
-    pos = np.empty((t, len(bodies), 3))
-    quat = np.empty((t, len(bodies), 4))
-    foot = np.empty((t, 2))
-    for k in range(t):
-        data.qpos[:3] = clip.root_pos[k]
-        data.qpos[3:7] = clip.root_quat_wxyz[k]
-        data.qpos[qadr] = clip.joint_pos[k]
-        mujoco.mj_kinematics(model, data)
-        pos[k] = data.xpos[bodies]
-        quat[k] = data.xquat[bodies]
-        foot[k] = data.site_xpos[feet, 2]
-    return pos, quat, foot
+    pos, quat, feet = kin.poses_over_time(clip.root_pos, clip.root_quat_wxyz, clip.joint_pos, site_ids=kin.site_ids())
+    return pos, quat, feet[..., 2]
 
 
 def foot_heights(clip: MotionClip) -> np.ndarray:

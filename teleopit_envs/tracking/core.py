@@ -20,6 +20,7 @@ import numpy as np
 from teleopit_envs.math import quat as qm
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_kinematics import body_velocity_w
 from teleopit_envs.robots.g1_model import G1Indices, SceneConfig
 from teleopit_envs.tracking import observations as obs_terms
 from teleopit_envs.tracking import randomization as dr
@@ -133,9 +134,7 @@ class TrackingCore:
         bodies = self._bodies
         xpos = np.take(rows(self.xpos), bodies, axis=1)  # (take and integer indexing copy)
         cvel = np.take(rows(self.cvel), bodies, axis=1)
-        com = rows(self.subtree_com)[:, self._root_body][:, None]
-        ang = cvel[..., :3].copy()
-        lin = cvel[..., 3:] + qm.cross(ang, xpos - com)
+        lin, ang = body_velocity_w(xpos, cvel, rows(self.subtree_com)[:, self._root_body][:, None])
         qpos, qvel, sensors = rows(self.qpos), rows(self.qvel), rows(self.sensordata)
         return RobotState(
             joint_pos=qpos[:, self._qadr],

@@ -5,7 +5,7 @@ effort-limited, from :mod:`teleopit_envs.robots.g1_constants`) stepped at ``phys
 physics step per 200 Hz period). The Kp scale multiplies ``gainprm[0]`` and ``biasprm[1]`` of the body
 actuators (damping ``biasprm[2]`` is kept), so ``kp_scale = 0`` is the damping mode. Measured state
 uses the tracking env's formulas (:meth:`teleopit_envs.tracking.core.TrackingCore.robot_state`): body
-velocities from ``cvel`` moved to the body origin, the pelvis gyro ``imu_ang_vel`` and velocimeter
+velocities from ``cvel`` moved to the body origin (:func:`teleopit_envs.robots.g1_kinematics.tracked_body_state_w`), the pelvis gyro ``imu_ang_vel`` and velocimeter
 ``imu_lin_vel``. Pacing to real time is the caller's job (the runtime's robot-link loop).
 
 With a policy contract's ``torque_pd`` actuation (TWIST2) the body actuators are motors instead
@@ -22,8 +22,8 @@ import threading
 import mujoco
 import numpy as np
 
-from teleopit_envs.math import quat as qm
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_kinematics import tracked_body_state_w
 from teleopit_envs.robots.g1_model import G1Indices, SceneConfig
 from teleopit_envs.robots.g1_teleop import HAND_SIDES, NECK_CAMERA, NECK_JOINTS, build_teleop_spec
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
@@ -142,15 +142,11 @@ class SimRobot(RobotLink):
     def read(self) -> RobotMeasurement:
         d = self.data
         with self.lock:
-            bodies = self.idx.tracked_body_ids
-            xpos = d.xpos[bodies].copy()
-            com = d.subtree_com[self.idx.root_body_id]
-            ang = d.cvel[bodies, :3].copy()
-            lin = d.cvel[bodies, 3:] + qm.cross(ang, xpos - com)
+            xpos, xquat, lin, ang = tracked_body_state_w(d, self.idx)
             return RobotMeasurement(
                 time_s=float(d.time), joint_pos=d.qpos[self.idx.qpos_adr].copy(), joint_vel=d.qvel[self.idx.dof_adr].copy(),
                 hand_pos=d.qpos[self._hand_qadr].copy(), neck_pos=d.qpos[self._neck_qadr].copy(),
                 root_pos_w=d.qpos[:3].copy(), root_quat_w=d.qpos[3:7].copy(),
-                body_pos_w=xpos, body_quat_w=d.xquat[bodies].copy(), body_lin_vel_w=lin, body_ang_vel_w=ang,
+                body_pos_w=xpos, body_quat_w=xquat, body_lin_vel_w=lin, body_ang_vel_w=ang,
                 imu_ang_vel_b=d.sensordata[self._gyro].copy(), imu_lin_vel_b=d.sensordata[self._velo].copy(),
             )  # fmt: skip

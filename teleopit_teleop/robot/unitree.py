@@ -34,11 +34,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 
-import mujoco
 import numpy as np
 
-from teleopit_envs.math import quat as qm
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_kinematics import G1Kinematics, tracked_body_state_w
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
 from teleopit_teleop.robot.unitree_map import NUM_MOTOR_SLOTS, motor_of_joint
 
@@ -181,41 +180,38 @@ class LowStateSample:
 
 
 class _Kinematics:
-    """Bare-G1 FK: tracked body poses and velocities from joints + IMU (pelvis height from the feet)."""
+    """Tracked body poses and velocities of the bare G1 from joints + IMU, the pelvis height from the feet.
+
+    The pelvis is put at the world's x = y = 0 with the IMU orientation; its height puts the lower foot at
+    the height it has standing at the default pose (:data:`g1_constants.DEFAULT_ROOT_HEIGHT`); its linear
+    velocity is not measured (0). Poses and velocities: :class:`~teleopit_envs.robots.g1_kinematics.G1Kinematics`.
+    """
 
     def __init__(self) -> None:
-        from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
-
-        self.model = build_kinematic_model()
-        self.data = mujoco.MjData(self.model)
-        idx = G1Indices.from_model(self.model)
-        self.idx = idx
-        self.feet = np.array([self.model.body(n).id for n in g1.FEET_BODIES])
-        self.joint_range = idx.joint_range.copy()
+        self.kin = G1Kinematics()
+        self.feet = np.array([self.kin.model.body(n).id for n in g1.FEET_BODIES])
+        self.joint_range = self.kin.idx.joint_range.copy()
         # foot height when standing at the default pose with the pelvis at DEFAULT_ROOT_HEIGHT
-        self(g1.default_joint_pos(), np.zeros(g1.NUM_JOINTS), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3), root_z=0.0)
-        self._foot_rel_z0 = g1.DEFAULT_ROOT_HEIGHT + float(self.data.xpos[self.feet, 2].min())
+        self._foot_rel_z0 = g1.DEFAULT_ROOT_HEIGHT + self._lowest_foot_z(g1.default_joint_pos(), _IDENTITY)
+
+    def _lowest_foot_z(self, q: np.ndarray, quat: np.ndarray) -> float:
+        """World height of the lower foot body's origin with the pelvis at the origin."""
+        return float(self.kin.set_pose(np.zeros(3), quat, q).xpos[self.feet, 2].min())
 
     def __call__(self, q, dq, quat, gyro, root_z: float | None = None):
-        m, d = self.model, self.data
-        d.qpos[:3] = 0.0
-        d.qpos[3:7] = quat
-        d.qpos[self.idx.qpos_adr] = q
-        d.qvel[:] = 0.0
-        d.qvel[3:6] = gyro  # free-joint angular velocity is in the pelvis frame, as the gyro
-        d.qvel[self.idx.dof_adr] = dq
-        mujoco.mj_kinematics(m, d)
+        """``(body_pos_w (14, 3), body_quat_w (14, 4), body_lin_vel_w (14, 3), body_ang_vel_w (14, 3), root_pos_w (3,))``.
+
+        ``gyro`` is the pelvis angular velocity in the pelvis frame (the free joint's ``qvel[3:6]``).
+        """
         if root_z is None:  # the lower foot on the ground, standing height of the feet as at the default pose
-            root_z = self._foot_rel_z0 - float(d.xpos[self.feet, 2].min())
-            d.qpos[2] = root_z
-            mujoco.mj_kinematics(m, d)
-        mujoco.mj_comPos(m, d)
-        mujoco.mj_comVel(m, d)
-        b = self.idx.tracked_body_ids
-        xpos = d.xpos[b].copy()
-        ang = d.cvel[b, :3].copy()
-        lin = d.cvel[b, 3:] + qm.cross(ang, xpos - d.subtree_com[self.idx.root_body_id])
-        return xpos, d.xquat[b].copy(), lin, ang, np.array([0.0, 0.0, root_z])
+            root_z = self._foot_rel_z0 - self._lowest_foot_z(q, quat)
+        root = np.array([0.0, 0.0, root_z])
+        d = self.kin.set_state(root, quat, q, np.zeros(3), gyro, dq)
+        pos, bquat, lin, ang = tracked_body_state_w(d, self.kin.idx)
+        return pos, bquat, lin, ang, root
+
+
+_IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
 class UnitreeG1Link(RobotLink):

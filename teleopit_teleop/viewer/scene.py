@@ -9,7 +9,8 @@ Scene tree (meshcat paths)::
 Loading sends the geometry once. :meth:`RobotScene.robot_commands` runs ``mj_kinematics`` on a robot
 state row and returns one ``set_transform`` per body whose pose changed by more than ``tol`` since the
 last pose sent (a robot lying still costs nothing); :meth:`RobotScene.reference_commands` does the same
-for the reference's tracked links (FK of its root and 29 joints on the same model). Commands are the
+for the reference's tracked links (FK of its root and 29 joints on the same model, by
+:class:`~teleopit_envs.robots.g1_kinematics.G1Kinematics`). Commands are the
 dicts meshcat's ``lower()`` produces, for :meth:`~teleopit_teleop.viewer.server.LocalMeshcatServer.send`.
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from teleopit_envs.robots.g1_kinematics import G1Kinematics
 from teleopit_teleop.viewer.geometry import GeomVisual, body_matrices, bone_matrix, model_visuals, rgb_int
 from teleopit_teleop.viewer.model import RowToQpos
 
@@ -76,7 +78,8 @@ class RobotScene:
         self.model = model
         self.rows = RowToQpos(model, hand_joints)
         self.data = mujoco.MjData(model)
-        self.ref_data = mujoco.MjData(model)
+        self.ref_kinematics = G1Kinematics(model)  # the reference's own MjData on the viewer model
+        self._ref_qpos = model.qpos0.copy()
         self.tol = tol
         self.visuals: list[GeomVisual] = model_visuals(model, mesh_cell=mesh_cell)
         self.bodies = np.array(sorted({v.body_id for v in self.visuals}), dtype=int)
@@ -119,11 +122,10 @@ class RobotScene:
         return self._changed(body_matrices(d, self.bodies), self._sent_robot, self.body_paths)
 
     def reference_points(self, row: np.ndarray) -> np.ndarray:
-        """(14, 3) world positions of the reference's tracked links (FK of root + 29 joints)."""
-        d = self.ref_data
-        self.rows(row, d.qpos, body_only=True)
-        mujoco.mj_kinematics(self.model, d)
-        return d.xpos[self.tracked].copy()
+        """(14, 3) world positions of the reference's tracked links (FK of root + 29 joints; hands, neck at rest)."""
+        q = self.rows(row, self._ref_qpos, body_only=True)
+        pos, _ = self.ref_kinematics.tracked_body_poses(q[:3], q[3:7], q[self.rows.idx.qpos_adr])
+        return pos
 
     def reference_commands(self, row: np.ndarray | None) -> list[dict]:
         """Spheres and bones of the reference skeleton (hidden while there is no reference)."""
