@@ -4,8 +4,9 @@ The runtime's camera worker copies the simulation's ``qpos`` into a shared-memor
 child process (spawned, so no forked threads) builds the same teleop model, runs ``mj_kinematics`` +
 ``mj_camlight`` on it, renders ``neck_camera`` at 320 x 240 and 10 Hz by default with shadows,
 reflections, skybox and multisampling off, JPEG-encodes it (Pillow) and publishes the bytes through a
-second shared-memory channel (``[length, bytes...]`` packed in float64 words). The child stops when
-its parent's stop flag is set or the parent dies.
+second shared-memory channel (``[length, bytes...]`` packed in float64 words). The child beats a
+heartbeat on every pass (:mod:`teleopit_teleop.runtime.heartbeat`: the runtime kills and restarts a
+stalled one) and stops when its parent's stop flag is set or the parent dies.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from teleopit_teleop.runtime.heartbeat import HEARTBEAT_PERIOD_S, Heartbeat, HeartbeatWriter
 from teleopit_teleop.shm_channel import ShmLatestArray, stop_child
 
 
@@ -58,7 +60,7 @@ def image_words(config: CameraConfig) -> int:
 
 
 def camera_process_main(qpos_name: str, nq: int, image_name: str, hand: str | None, config: CameraConfig,
-                        stop_name: str, parent_pid: int) -> None:  # fmt: skip
+                        stop_name: str, parent_pid: int, beat_name: str) -> None:  # fmt: skip
     """Child process entry point (see the module docstring)."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     import io
@@ -81,10 +83,12 @@ def camera_process_main(qpos_name: str, nq: int, image_name: str, hand: str | No
     words = image_words(config)
     image_ch = ShmLatestArray((words,), name=image_name)
     stop_ch = ShmLatestArray((1,), name=stop_name)
+    heartbeat = HeartbeatWriter(beat_name)
     period = 1.0 / config.rate_hz
     t0 = time.monotonic()
     k = 0
     while True:
+        heartbeat.beat()
         stop = stop_ch.read()
         if (stop is not None and stop.value[0] > 0) or os.getppid() != parent_pid:
             break
@@ -120,6 +124,7 @@ class CameraProcess:
         self.qpos = ShmLatestArray((nq,))
         self.image = ShmLatestArray((image_words(self.config),))
         self.stop_flag = ShmLatestArray((1,))
+        self.heartbeat = Heartbeat(period_s=max(HEARTBEAT_PERIOD_S, 1.0 / self.config.rate_hz))  # one beat per frame
         self.process = None
         self.frames = 0
         self._last_seq = 0
@@ -133,7 +138,8 @@ class CameraProcess:
         ctx = mp.get_context("spawn")
         self.process = ctx.Process(target=camera_process_main, name="teleop-camera", daemon=True,
                                    args=(self.qpos.name, self.nq, self.image.name, self.hand, self.config,
-                                         self.stop_flag.name, os.getpid()))  # fmt: skip
+                                         self.stop_flag.name, os.getpid(), self.heartbeat.name))  # fmt: skip
+        self.heartbeat.started()
         self.process.start()
 
     @property
@@ -146,7 +152,10 @@ class CameraProcess:
 
     def latest_jpeg(self) -> tuple[bytes, int] | None:
         """The newest frame ``(jpeg, source stamp ns)`` if it is new since the last call."""
-        msg = self.image.read()
+        try:
+            msg = self.image.read()
+        except TimeoutError:  # the child stopped mid-write (its heartbeat tells whether it is stalled)
+            return None
         if msg is None or msg.seq == self._last_seq:
             return None
         self._last_seq = msg.seq
@@ -170,3 +179,4 @@ class CameraProcess:
         for ch in (self.qpos, self.image, self.stop_flag):
             ch.close()
             ch.unlink()
+        self.heartbeat.close()

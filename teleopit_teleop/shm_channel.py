@@ -59,6 +59,7 @@ class ShmLatestArray:
         if value.shape != self.shape:
             raise ValueError(f"ShmLatestArray.publish: shape {value.shape} != channel shape {self.shape}")
         lock = int(self._header[0])
+        lock += lock % 2  # odd: a writer killed (or stopped and replaced) mid-write; start from even again
         seq = int(self._header[2]) + 1
         self._header[0] = lock + 1
         self._data[...] = value

@@ -8,8 +8,9 @@ Shared memory in both directions (:class:`~teleopit_teleop.shm_channel.ShmLatest
   arrival time of the frame they came from, so the parent measures arrival -> command latency.
 
 The parent's ``hands`` worker polls the out channel (2 ms), sends new commands to the
-:class:`~teleopit_teleop.hands_driver.HandDriver`, and raises when the child died, which makes the
-supervisor restart worker and process. The child exits when its stop flag is set or its parent dies.
+:class:`~teleopit_teleop.hands_driver.HandDriver`, and raises when the child died or stopped beating
+(:mod:`.heartbeat`: a stalled child is killed first), which makes the supervisor restart worker and
+process. The child beats on every loop pass and exits when its stop flag is set or its parent dies.
 """
 
 from __future__ import annotations
@@ -19,7 +20,8 @@ import time
 
 import numpy as np
 
-from teleopit_teleop.shm_channel import ShmLatestArray
+from teleopit_teleop.runtime.heartbeat import Heartbeat, HeartbeatWriter
+from teleopit_teleop.shm_channel import ShmLatestArray, stop_child
 
 IN_SIZE = 2 * 26 * 3 + 2
 
@@ -83,7 +85,7 @@ def retarget_row(row: np.ndarray, retargeters: list, q: np.ndarray) -> np.ndarra
 
 
 def hand_process_main(in_name: str, out_name: str, stop_name: str, n: int, q0: list[float], hand: str,
-                      max_iter: int, rate_hz: float, parent_pid: int) -> None:  # fmt: skip
+                      max_iter: int, rate_hz: float, parent_pid: int, beat_name: str) -> None:  # fmt: skip
     """Child entry point."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
@@ -96,12 +98,14 @@ def hand_process_main(in_name: str, out_name: str, stop_name: str, n: int, q0: l
     ch_in = ShmLatestArray((IN_SIZE,), name=in_name)
     ch_out = ShmLatestArray((n,), name=out_name)
     ch_stop = ShmLatestArray((1,), name=stop_name)
+    heartbeat = HeartbeatWriter(beat_name)
     q = np.asarray(q0, dtype=float).copy()
     relax = HandRelax(q)
     ch_out.publish(q, 0)  # ready
     min_period = 1.0 / rate_hz
     last_seq, last_t = 0, 0.0
     while True:
+        heartbeat.beat()
         stop = ch_stop.read()
         if (stop is not None and stop.value[0] > 0) or os.getppid() != parent_pid:
             break
@@ -123,6 +127,7 @@ class HandProcess:
         self.ch_in = ShmLatestArray((IN_SIZE,))
         self.ch_out = ShmLatestArray((num_joints,))
         self.ch_stop = ShmLatestArray((1,))
+        self.heartbeat = Heartbeat()
         self.process = None
         self._seq = 0
 
@@ -133,8 +138,9 @@ class HandProcess:
         self.process = mp.get_context("spawn").Process(
             target=hand_process_main, name="teleop-hands", daemon=True,
             args=(self.ch_in.name, self.ch_out.name, self.ch_stop.name, self.n, self.q0.tolist(), self.hand,
-                  self.max_iter, self.rate_hz, os.getpid()),
+                  self.max_iter, self.rate_hz, os.getpid(), self.heartbeat.name),
         )  # fmt: skip
+        self.heartbeat.started()
         self.process.start()
 
     @property
@@ -150,19 +156,18 @@ class HandProcess:
 
     def take(self):
         """The newest command if new: ``Stamped`` (q, arrival stamp of its frame), else ``None``."""
-        msg = self.ch_out.read()
+        try:
+            msg = self.ch_out.read()
+        except TimeoutError:  # the child stopped mid-write (its heartbeat tells whether it is stalled)
+            return None
         if msg is None or msg.seq == self._seq or msg.stamp_ns == 0:
             return None
         self._seq = msg.seq
         return msg
 
     def close(self) -> None:
-        self.ch_stop.publish(np.ones(1))
-        if self.process is not None:
-            self.process.join(3.0)
-            if self.process.is_alive():
-                self.process.terminate()
-                self.process.join(1.0)
+        stop_child(self.process, self.ch_stop)  # a stopped (SIGSTOP) child ends at the SIGKILL
         for ch in (self.ch_in, self.ch_out, self.ch_stop):
             ch.close()
             ch.unlink()
+        self.heartbeat.close()

@@ -26,7 +26,8 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_teleop.channels import FreshnessConfig, FreshnessMonitor, LatestChannel, Stamped
 from teleopit_teleop.reference_processor import ReferenceProcessor, RefPose, standing_pose
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
-from teleopit_teleop.runtime.modes import ButtonMapper, Mode, ModeMachine
+from teleopit_teleop.runtime.heartbeat import check_child
+from teleopit_teleop.runtime.modes import ButtonMapper, Entry, Mode, ModeMachine, Signal, Track, entry_actions, track
 from teleopit_teleop.runtime.policy_step import make_policy_step
 from teleopit_teleop.runtime.safety import KpRamp, SafetyConfig, SafetyMonitor, clip_targets
 from teleopit_teleop.runtime.workers import EventLog, LoopStats
@@ -148,10 +149,11 @@ class HandLoop(_PacedConsumer):
 
 
 class HandProcessLoop:
-    """Parent side of :mod:`.hand_process`: forward its commands to the driver; raise if it died."""
+    """Parent side of :mod:`.hand_process`: forward its commands to the driver; raise if it died or stalled
+    (:func:`~.heartbeat.check_child`: a stalled child is killed; the worker's restart starts a new one)."""
 
-    def __init__(self, process, driver, stats: LoopStats) -> None:
-        self.process, self.driver, self.stats = process, driver, stats
+    def __init__(self, process, driver, stats: LoopStats, events: EventLog) -> None:
+        self.process, self.driver, self.stats, self.events = process, driver, stats, events
         self.out: LatestChannel[np.ndarray] = LatestChannel("hands/cmd")
 
     def setup(self) -> None:
@@ -160,9 +162,7 @@ class HandProcessLoop:
 
     def tick(self) -> None:
         time.sleep(0.002)
-        p = self.process.process
-        if p is not None and p.exitcode is not None:
-            raise RuntimeError(f"hand process exited with code {p.exitcode}")
+        check_child("hands", self.process.process, self.process.heartbeat, self.events.emit)
         msg = self.process.take()
         if msg is None:
             return
@@ -255,15 +255,15 @@ class ControlLoop:
 
     # ------------------------------------------------------------------ modes
     def _enter(self, old: Mode, new: Mode, meas: RobotMeasurement) -> None:
-        self.processor.reanchor()  # filters restart; MOCAP/ARMS re-take the alignment from the robot now
-        if new == Mode.STANDING:
+        actions = entry_actions(old, new)
+        if Entry.REANCHOR in actions:
+            self.processor.reanchor()
+        if Entry.STAND_HERE in actions:
             self._standing = standing_pose(meas.root_pos_w, meas.root_quat_w)
-            if old == Mode.DAMPING:
-                self.policy_step.reset()
-                self._control_since = time.monotonic()
-        elif new == Mode.ARMS:
-            self._standing = standing_pose(meas.root_pos_w, meas.root_quat_w)
-        elif new == Mode.PAUSE:
+        if Entry.RESET_POLICY in actions:
+            self.policy_step.reset()
+            self._control_since = time.monotonic()
+        if Entry.FREEZE in actions:
             self._frozen = self.processor.last_pose
 
     def _auto_mocap(self, fresh: bool) -> None:
@@ -290,24 +290,25 @@ class ControlLoop:
             self._enter(old, new, meas)
         mode = self.modes.mode
         now_s = now_ns * 1e-9
-        if mode == Mode.DAMPING:
+        plan = track(mode, fresh)
+        if plan == Track.DAMP:
             self._publish(self.default_q.copy(), mode, self.processor.last_pose or self._standing, msg, False, t0)
             return
-        if mode in (Mode.MOCAP, Mode.ARMS):
-            if not fresh:
-                self._stale_since = self._stale_since or t0
-                if t0 - self._stale_since > self.stale_to_standing_s:
-                    self.modes.request(Mode.STANDING, "reference stale")
-                if self._last_cmd is not None:  # hold the last safe command
-                    self._publish(self._last_cmd.body_q, mode, self._last_cmd.ref_pose, msg, False, t0)
-                return
+        if plan == Track.HOLD:
+            self._stale_since = self._stale_since or t0
+            if t0 - self._stale_since > self.stale_to_standing_s:
+                self.modes.signal(Signal.STALE, "reference stale")
+            if self._last_cmd is not None:  # hold the last safe command
+                self._publish(self._last_cmd.body_q, mode, self._last_cmd.ref_pose, msg, False, t0)
+            return
+        if plan in (Track.OPERATOR, Track.ARMS):
             self._stale_since = None
         anchor = meas.body_pos_w[7], meas.body_quat_w[7]
-        if mode == Mode.MOCAP:
+        if plan == Track.OPERATOR:
             ref = self.processor.step(now_s, *anchor)
-        elif mode == Mode.ARMS:
+        elif plan == Track.ARMS:
             ref = self.processor.step(now_s, *anchor, legs_from=self._standing)
-        elif mode == Mode.PAUSE:
+        elif plan == Track.FROZEN:
             ref = self.processor.step(now_s, override=self._frozen or self._standing)
         else:
             ref = self.processor.step(now_s, override=self._standing)

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from teleopit_teleop.channels import FreshnessConfig, LatestChannel, Stamped
+from teleopit_teleop.runtime.heartbeat import check_child
 from teleopit_teleop.runtime.loops import ControlLoop, HandLoop, HandProcessLoop, RobotLinkLoop, ViewLoop, XRCapture
 from teleopit_teleop.runtime.modes import KEYS, Mode, ModeMachine
 from teleopit_teleop.runtime.safety import SafetyConfig
@@ -213,6 +214,7 @@ class TeleopRuntime:
         self._build_loops()
         self.exit_code = 0
         self.t_start = 0.0
+        self.t_stop: float | None = None
 
     # ------------------------------------------------------------------ construction
     def _make_robot(self):
@@ -346,7 +348,7 @@ class TeleopRuntime:
             from teleopit_teleop.runtime.hand_process import HandProcess
 
             self.hand_process = HandProcess(c.hand, self.hand_driver.num_joints, self.hand_driver.open_pose(), c.hands_hz)
-            self.hands = HandProcessLoop(self.hand_process, self.hand_driver, None)  # type: ignore[arg-type]
+            self.hands = HandProcessLoop(self.hand_process, self.hand_driver, None, self.events)  # type: ignore[arg-type]
             self.capture.hooks.append(self.hand_process.submit)
         else:
             self.hands = HandLoop(self.xr_hands, self.hand_driver, c.hand, None, self.events, c.hands_hz)  # type: ignore[arg-type]
@@ -403,18 +405,19 @@ class TeleopRuntime:
                 cam.start()
 
         def tick() -> None:
-            if cam.process is not None and cam.process.exitcode is not None:
-                raise RuntimeError(f"camera process exited with code {cam.process.exitcode}")
+            check_child("camera", cam.process, cam.heartbeat, self.events.emit)
             with robot.lock:
                 q = robot.data.qpos.copy()
             cam.qpos.publish(q)
             frame = cam.latest_jpeg()
             if frame is not None:
+                t0 = time.monotonic()
                 self.camera_out.publish(frame[0], frame[1])
                 for hook in self.camera_hooks:
                     hook(frame[0], frame[1])
+                w_cam.stats.output(time.monotonic() - t0)  # a frame delivered (the worker ticks at twice the rate)
 
-        self.supervisor.add(Worker("camera", tick, 2.0 * cam.config.rate_hz, critical=False, setup=setup))
+        w_cam = self.supervisor.add(Worker("camera", tick, 2.0 * cam.config.rate_hz, critical=False, setup=setup))
 
     # ------------------------------------------------------------------ recording
     def _open_recorder(self) -> None:
@@ -590,6 +593,7 @@ class TeleopRuntime:
         return self.exit_code
 
     def stop(self) -> None:
+        self.t_stop = time.monotonic() if self.t_stop is None else self.t_stop
         self.robot.damp()
         self.supervisor.stop()
         try:
@@ -614,8 +618,9 @@ class TeleopRuntime:
         """Per-loop rates, latencies, counts; mode changes; failures."""
         out: dict = {"loops": {}, "events": self.events.kinds(), "mode": self.modes.mode.value,
                      "policy_steps": self.control.policy_steps, "failure": self.supervisor.failure}  # fmt: skip
-        for name, w in self.supervisor.workers.items():
-            out["loops"][name] = {**w.stats.summary(w.rate_hz), "restarts": w.restarts}
+        t_end = self.t_stop if self.t_stop is not None else time.monotonic()
+        for name, w in self.supervisor.workers.items():  # rates over the whole run: what was delivered
+            out["loops"][name] = {**w.stats.summary(w.rate_hz, t_end), "restarts": w.restarts, "stalls": w.stalls}
         out["reference_stale_ticks"] = self.control.monitor.stale_ticks
         out["xr"] = {"published": self.xr.published, "overwritten": self.xr.overwritten, **self.source.stats()}
         rt = self.retargeter
@@ -627,7 +632,7 @@ class TeleopRuntime:
         if self.camera is not None:
             out["camera"] = {
                 "frames": self.camera.frames,
-                "achieved_hz": self.camera.achieved_rate_hz,
+                "achieved_hz": self.camera.frames / (t_end - self.t_start) if t_end > self.t_start > 0 else 0.0,
                 "target_hz": self.camera.config.rate_hz,
                 "size": [self.camera.config.width, self.camera.config.height],
             }

@@ -9,6 +9,13 @@ back-off and reports it; a dead critical worker (XR capture, body/reference/poli
 the failure hooks at once from the dying thread (the robot link is damped there, within one control
 period) and stops the runtime.
 
+Every tick is a worker's heartbeat. A worker whose tick has not started for :data:`STALL_PERIODS`
+of its period (its rate's, at least :data:`~.heartbeat.HEARTBEAT_PERIOD_S`: 3 s for every loop here)
+is stalled: the supervisor reports ``worker_stalled``, abandons the stuck thread (a thread cannot be
+killed: it exits, silently, if its tick ever returns) and then treats the worker as dead - a critical
+one damps and stops the runtime, another is restarted on a fresh thread after the back-off. The
+child processes behind some workers beat too (:mod:`.heartbeat`).
+
 Threads, not processes: this runtime targets 2-core machines where MuJoCo, NumPy, SciPy's SLSQP core
 and torch release the GIL for their heavy parts; the switch interval is lowered
 (:data:`SWITCH_INTERVAL_S`) so the 200 Hz loop is not held up to 5 ms by a Python-heavy loop. The
@@ -25,11 +32,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from teleopit_teleop.runtime.heartbeat import HEARTBEAT_PERIOD_S, STALL_PERIODS
+
 SWITCH_INTERVAL_S = 0.0005
 
 
 class WorkerKilled(RuntimeError):
     """Raised inside a worker by :meth:`Worker.kill`."""
+
+
+class WorkerStalled(RuntimeError):
+    """A worker's tick did not start for :attr:`Worker.stall_s` (its failure, reported by the supervisor)."""
 
 
 @dataclass
@@ -85,11 +98,17 @@ class LoopStats:
         self.t_last = t
         self._starts.append(t)
 
-    def summary(self, rate_hz: float | None = None) -> dict[str, float]:
+    def summary(self, rate_hz: float | None = None, t_end: float | None = None) -> dict[str, float]:
+        """Counts, rates, jitter and latency percentiles.
+
+        Rates are what was delivered over ``[first tick, t_end]`` (``t_end``: the end of the run; ``None``:
+        the last tick): a loop that stopped ticking, or ticked without output, shows it.
+        """
         out: dict[str, float] = {"ticks": float(self.ticks), "late": float(self.late), "outputs": float(self.outputs)}
-        if self.ticks > 1 and self.t_last > self.t_first:
-            out["rate_hz"] = (self.ticks - 1) / (self.t_last - self.t_first)
-            out["output_hz"] = self.outputs / (self.t_last - self.t_first)
+        end = self.t_last if t_end is None else max(t_end, self.t_last)
+        if self.ticks > 1 and end > self.t_first:
+            out["rate_hz"] = (self.ticks - 1) / (end - self.t_first)
+            out["output_hz"] = self.outputs / (end - self.t_first)
             d = np.diff(np.fromiter(self._starts, float))
             if len(d):
                 out["jitter_ms_p99"] = float(np.percentile(np.abs(d - (1.0 / rate_hz if rate_hz else d.mean())), 99) * 1e3)
@@ -124,6 +143,9 @@ class Worker:
         self.restarts = 0
         self.failed_at = 0.0
         self.finished = False  # the tick asked to stop (e.g. recording done)
+        self.beat_t: float | None = None  # monotonic start of the last tick (None: not started, or in setup)
+        self.stalls = 0
+        self._generation = 0  # bumped by start() and abandon(): a thread of an older one exits silently
         self._kill = threading.Event()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -133,11 +155,30 @@ class Worker:
     def alive(self) -> bool:
         return self._thread is not None and self._thread.is_alive()
 
+    @property
+    def stall_s(self) -> float:
+        """No tick for this long: stalled (:data:`STALL_PERIODS` periods of its rate, at least of the heartbeat's)."""
+        period = 1.0 / self.rate_hz if self.rate_hz else 0.0
+        return STALL_PERIODS * max(period, HEARTBEAT_PERIOD_S)
+
+    def silence_s(self, now: float) -> float | None:
+        """Seconds since the last tick started (``None``: not running, or still in its setup)."""
+        beat = self.beat_t
+        return None if beat is None or not self.alive else now - beat
+
     def start(self) -> None:
         self.error = None
         self._kill.clear()
-        self._thread = threading.Thread(target=self._run, name=f"teleop-{self.name}", daemon=True)
+        self.beat_t = None
+        self._generation += 1
+        self._thread = threading.Thread(target=self._run, args=(self._generation,), name=f"teleop-{self.name}", daemon=True)
         self._thread.start()
+
+    def abandon(self) -> None:
+        """Forget a stalled thread (it cannot be killed; if its tick returns, it exits without another)."""
+        self._generation += 1
+        self._thread = None
+        self.beat_t = None
 
     def stop(self, timeout_s: float = 2.0) -> None:
         self._stop.set()
@@ -153,14 +194,15 @@ class Worker:
         self.finished = True
         self._stop.set()
 
-    def _run(self) -> None:
+    def _run(self, generation: int) -> None:
         try:
             if self._setup is not None:
                 self._setup()
             period = 1.0 / self.rate_hz if self.rate_hz else 0.0
             t0 = time.monotonic()
+            self.beat_t = t0
             k = 0
-            while not self._stop.is_set():
+            while not self._stop.is_set() and generation == self._generation:
                 if period:
                     deadline = t0 + k * period
                     delay = deadline - time.monotonic()
@@ -174,9 +216,12 @@ class Worker:
                 if self._kill.is_set():
                     raise WorkerKilled(f"worker {self.name!r} killed")
                 t = time.monotonic()
+                self.beat_t = t
                 self.stats.tick(t)
                 self._tick()
         except BaseException as exc:  # noqa: BLE001 - any failure is reported to the supervisor
+            if generation != self._generation:
+                return  # abandoned after a stall, which was the failure reported
             self.error = exc
             self.failed_at = time.monotonic()
             if self.on_failure is not None:
@@ -231,8 +276,12 @@ class Supervisor:
             w.start()
 
     def poll(self) -> None:
-        """Restart dead non-critical workers whose back-off has passed (call every few ms)."""
+        """Fail stalled workers; restart dead non-critical ones whose back-off has passed (call every few ms)."""
         now = time.monotonic()
+        for w in self.workers.values():
+            silence = w.silence_s(now)
+            if silence is not None and silence > w.stall_s and not w.finished and not self.stop_requested.is_set():
+                self._stalled(w, silence, now)
         for w in self.workers.values():
             if w.critical or w.finished or w.alive or w.error is None:
                 continue
@@ -245,6 +294,14 @@ class Supervisor:
                 w.restarts += 1
                 self.events.emit("worker_restarted", f"{w.name} (restart {w.restarts})")
                 w.start()
+
+    def _stalled(self, w: Worker, silence: float, now: float) -> None:
+        w.stalls += 1
+        self.events.emit("worker_stalled", f"{w.name}: no tick for {silence:.1f} s (limit {w.stall_s:.1f} s)")
+        w.abandon()
+        w.error = WorkerStalled(f"worker {w.name!r} stalled: no tick for {silence:.1f} s")
+        w.failed_at = now
+        self._on_failure(w, w.error)
 
     def stop(self) -> None:
         for w in self.workers.values():
