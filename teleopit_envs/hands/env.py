@@ -27,7 +27,7 @@ import numpy as np
 from teleopit_envs.hands.keypoints import KEYPOINT_INDEX, to_wrist_frame
 from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.metrics import frame_metrics
-from teleopit_envs.hands.model import load_hand
+from teleopit_envs.hands.model import HandModel, load_hand
 from teleopit_envs.hands.objective import ObjectiveWeights, RetargetObjective
 from teleopit_envs.hands.recordings import load_recording
 from teleopit_envs.hands.synthetic import synthetic_recording
@@ -35,11 +35,19 @@ from teleopit_envs.hands.synthetic import synthetic_recording
 DEFAULT_HAND = "sharpa_wave_right"
 
 
+def observe_keypoints(kp_wrist: np.ndarray) -> np.ndarray:
+    """The ``keypoints`` observation of wrist-frame keypoints ``(21, 3)``: clipped to the box, float32.
+
+    Also what :class:`~teleopit_envs.hands.learned.LearnedRetargeter` feeds its network.
+    """
+    return np.clip(np.asarray(kp_wrist), -1.0, 1.0).astype(np.float32)
+
+
 class HandRetargetEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     """Hand retargeting as an environment.
 
     Args:
-        hand: configured hand name.
+        hand: configured hand name, or a loaded hand (e.g. a mirrored left one).
         recording: keypoint recording path (``.npz``/``.pkl``), an array ``(T, 21, 3)`` of
             world-frame keypoints, or ``None`` for the built-in synthetic recording.
         weights: objective weights (default: the shared set).
@@ -47,9 +55,9 @@ class HandRetargetEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
 
-    def __init__(self, hand: str = DEFAULT_HAND, recording: str | Path | np.ndarray | None = None,
+    def __init__(self, hand: str | HandModel = DEFAULT_HAND, recording: str | Path | np.ndarray | None = None,
                  weights: ObjectiveWeights | None = None) -> None:  # fmt: skip
-        self.hand = load_hand(hand)
+        self.hand = load_hand(hand) if isinstance(hand, str) else hand
         self.kin = HandKinematics(self.hand)
         self.objective = RetargetObjective(self.kin, weights)
         if recording is None:
@@ -81,7 +89,7 @@ class HandRetargetEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         return (2.0 * (np.asarray(q) - self._lo) / (self._hi - self._lo) - 1.0).astype(np.float32)
 
     def _obs(self) -> dict[str, np.ndarray]:
-        return {"keypoints": np.clip(self.frames_w[self._t], -1.0, 1.0).astype(np.float32),
+        return {"keypoints": observe_keypoints(self.frames_w[self._t]),
                 "q_prev": np.clip(self._q_prev, self._lo, self._hi).astype(np.float32)}  # fmt: skip
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):  # type: ignore[override]

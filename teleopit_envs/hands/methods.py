@@ -2,7 +2,9 @@
 
 ``ours`` / ``ours-no-dist`` / ``ours-no-frame``: the SLSQP retargeter and the paper's
 ablations; ``mink`` (iterated to convergence per frame) / ``mink-step`` (one IK step per
-frame); ``dex-vector`` / ``dex-pilot``: dex-retargeting's optimisers when installed.
+frame); ``dex-vector`` / ``dex-pilot``: dex-retargeting's optimisers when installed; ``learned``: the
+exported network of :mod:`~teleopit_envs.hands.learned` where one was trained for the hand (a left hand:
+its right twin's, input mirrored).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from teleopit_envs.hands.objective import ObjectiveWeights
 from teleopit_envs.hands.retargeter import RetargetResult, SlsqpRetargeter, SolverSettings
 
 METHODS: tuple[str, ...] = ("ours", "ours-no-dist", "ours-no-frame", "mink", "mink-step",
-                            "dex-vector", "dex-pilot")  # fmt: skip
+                            "dex-vector", "dex-pilot", "learned")  # fmt: skip
 
 
 class MethodUnavailable(RuntimeError):
@@ -65,4 +67,11 @@ def make_method(
                                  landmark_ema=settings.landmark_ema, output_ema=settings.output_ema)  # fmt: skip
         except DexUnavailable as err:
             raise MethodUnavailable(f"{name}: {err}") from err
+    if name == "learned":
+        from teleopit_envs.hands.learned import LearnedRetargeter
+
+        try:
+            return LearnedRetargeter(hand)
+        except FileNotFoundError as err:
+            raise MethodUnavailable(f"learned: {err}") from err
     raise ValueError(f"unknown method {name!r}; valid: {list(METHODS)}")
