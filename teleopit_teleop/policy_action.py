@@ -9,11 +9,12 @@ D_ref = 50. For a chunk starting at time t, the policy action of step k is::
 
     a_k = [ R_z(-psi_t) (p_xy[t+k] - p_xy[t])      (2)  planar displacement, heading frame
             p_z[t+k]                               (1)  absolute root height
-            sixd(R_t^T R_{t+k})                    (6)  relative root orientation
+            sixd_colmajor(R_t^T R_{t+k})           (6)  relative root orientation
             q[t+k]                                 (J)  joint references ]   D_act = 9 + J
 
 where ``psi_t = atan2(R_t[1, 0], R_t[0, 0])`` is the heading of the origin and
-``sixd(R) = [R[:, 0], R[:, 1]]`` (the first two columns, Zhou et al. 2019), giving
+``sixd_colmajor(R) = [R[:, 0], R[:, 1]]`` (the first two columns, column by column, Zhou et al. 2019:
+:func:`teleopit_envs.math.quat.matrix_to_sixd_colmajor`; the observation's 6-D is row-major), giving
 D_act = 52 for the G1. The inverse needs the origin's root position and orientation.
 """
 
@@ -21,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from teleopit_teleop.rotations import matrix_to_quat, quat_to_matrix, rot_z, yaw_of_matrix
+from teleopit_envs.math import quat as qm
 
 ROOT_DIM = 7
 ACTION_ROOT_DIM = 9
@@ -41,21 +42,6 @@ def policy_action_dim(
     return reference_dim(num_hand_joints, num_body_joints, num_neck_joints) + 2
 
 
-def matrix_to_sixd(rot: np.ndarray) -> np.ndarray:
-    """``(..., 3, 3)`` -> ``(..., 6)``: first column then second column."""
-    return np.concatenate([rot[..., :, 0], rot[..., :, 1]], axis=-1)
-
-
-def sixd_to_matrix(sixd: np.ndarray) -> np.ndarray:
-    """``(..., 6)`` -> ``(..., 3, 3)`` by Gram-Schmidt (exact inverse for valid input)."""
-    a1, a2 = sixd[..., 0:3], sixd[..., 3:6]
-    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
-    a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
-    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
-    b3 = np.cross(b1, b2)
-    return np.stack([b1, b2, b3], axis=-1)
-
-
 def _check_ref(ref: np.ndarray, where: str) -> np.ndarray:
     ref = np.asarray(ref, dtype=np.float64)
     if ref.ndim != 2 or ref.shape[1] < ROOT_DIM:
@@ -72,13 +58,13 @@ def to_policy_action(ref_chunk: np.ndarray, origin: np.ndarray | None = None) ->
     """
     ref = _check_ref(ref_chunk, "to_policy_action")
     origin = ref[0] if origin is None else np.asarray(origin, dtype=np.float64)
-    rot_t = quat_to_matrix(origin[3:7])
-    psi_t = yaw_of_matrix(rot_t)
-    rot_k = quat_to_matrix(ref[:, 3:7])  # (K, 3, 3)
+    rot_t = qm.to_matrix(qm.unit(origin[3:7]))
+    psi_t = qm.yaw_from_matrix(rot_t)
+    rot_k = qm.to_matrix(qm.unit(ref[:, 3:7]))  # (K, 3, 3)
     d_xy_w = ref[:, 0:2] - origin[0:2]
-    d_xy_h = d_xy_w @ rot_z(-psi_t)[:2, :2].T
+    d_xy_h = d_xy_w @ qm.matrix_from_yaw(-psi_t)[:2, :2].T
     rel = np.einsum("ji,kjl->kil", rot_t, rot_k)  # R_t^T R_{t+k}
-    return np.concatenate([d_xy_h, ref[:, 2:3], matrix_to_sixd(rel), ref[:, ROOT_DIM:]], axis=-1)
+    return np.concatenate([d_xy_h, ref[:, 2:3], qm.matrix_to_sixd_colmajor(rel), ref[:, ROOT_DIM:]], axis=-1)
 
 
 def from_policy_action(action: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -95,11 +81,11 @@ def from_policy_action(action: np.ndarray, origin: np.ndarray) -> np.ndarray:
     if action.ndim != 2 or action.shape[1] < ACTION_ROOT_DIM:
         raise ValueError(f"from_policy_action: expected (K, 9 + J) actions, got shape {action.shape}")
     origin = np.asarray(origin, dtype=np.float64)
-    rot_t = quat_to_matrix(origin[3:7])
-    psi_t = yaw_of_matrix(rot_t)
-    p_xy = origin[0:2] + action[:, 0:2] @ rot_z(psi_t)[:2, :2].T
-    rot_k = np.einsum("ij,kjl->kil", rot_t, sixd_to_matrix(action[:, 3:9]))
-    quat = matrix_to_quat(rot_k)
+    rot_t = qm.to_matrix(qm.unit(origin[3:7]))
+    psi_t = qm.yaw_from_matrix(rot_t)
+    p_xy = origin[0:2] + action[:, 0:2] @ qm.matrix_from_yaw(psi_t)[:2, :2].T
+    rot_k = np.einsum("ij,kjl->kil", rot_t, qm.sixd_colmajor_to_matrix(action[:, 3:9]))
+    quat = qm.from_matrix(rot_k)
     return np.concatenate([p_xy, action[:, 2:3], quat, action[:, ACTION_ROOT_DIM:]], axis=-1)
 
 

@@ -1,8 +1,18 @@
-"""Quaternion helpers under the names the teleop package uses, on top of :mod:`teleopit_envs.math.quat`.
+"""Old teleop names for :mod:`teleopit_envs.math.quat`, the one rotation vocabulary: new code imports that.
 
-Convention w, x, y, z (MuJoCo's) throughout; arrays with arbitrary leading dimensions: quaternions
-``(..., 4)``, vectors ``(..., 3)``, rotation matrices ``(..., 3, 3)``. Unlike the batched core helpers,
-these normalise their inputs (teleop data arrives from devices).
+Kept so that old imports keep working; each name is a quat.py function or one composition of them,
+with the same values as before. These take array-like input and normalise quaternions
+(:func:`~teleopit_envs.math.quat.unit`: ValueError on a zero norm), as device data needs:
+
+=====================================  ==================================================
+``quat_normalize(q)``                  ``qm.unit(q)``
+``quat_mul(a, b)``, ``quat_conj(q)``   ``qm.multiply``, ``qm.conjugate`` (as float64)
+``quat_from_axis_angle(axis, a)``      ``qm.from_axis_angle(axis / |axis|, a)``
+``quat_to_matrix(q)``                  ``qm.to_matrix(qm.unit(q))``
+``quat_rotate(q, v)``                  ``qm.apply(qm.unit(q), v)``
+``matrix_to_quat``                     ``qm.from_matrix``
+``yaw_of_matrix``, ``rot_z``           ``qm.yaw_from_matrix``, ``qm.matrix_from_yaw``
+=====================================  ==================================================
 """
 
 from __future__ import annotations
@@ -11,57 +21,37 @@ import numpy as np
 
 from teleopit_envs.math import quat as qm
 
-Array = np.ndarray
-
-matrix_to_quat = qm.from_matrix  # Shepperd's method, w >= 0
-
-
-def quat_normalize(quat: Array) -> Array:
-    """Return unit quaternions; raises ``ValueError`` on (near) zero norm."""
-    quat = np.asarray(quat, dtype=np.float64)
-    if np.any(np.linalg.norm(quat, axis=-1) < 1e-9):
-        raise ValueError("cannot normalize a zero-norm quaternion")
-    return qm.normalize(quat)
+matrix_to_quat = qm.from_matrix
+quat_normalize = qm.unit
+yaw_of_matrix = qm.yaw_from_matrix
+rot_z = qm.matrix_from_yaw
 
 
-def quat_mul(q1: Array, q2: Array) -> Array:
-    """Hamilton product ``q1 * q2`` (apply ``q2`` first, then ``q1``)."""
-    return qm.multiply(np.asarray(q1, dtype=np.float64), np.asarray(q2, dtype=np.float64))
+def _f64(x) -> np.ndarray:
+    return np.asarray(x, dtype=np.float64)
 
 
-def quat_conj(quat: Array) -> Array:
-    """Conjugate (the inverse of a unit quaternion)."""
-    return qm.conjugate(np.asarray(quat, dtype=np.float64))
+def quat_mul(q1, q2) -> np.ndarray:
+    """``qm.multiply(q1, q2)``: apply ``q2`` first, then ``q1``."""
+    return qm.multiply(_f64(q1), _f64(q2))
 
 
-def quat_from_axis_angle(axis: Array, angle: Array | float) -> Array:
-    """Quaternion rotating by ``angle`` radians about ``axis`` ``(..., 3)`` (normalised here)."""
-    axis = np.asarray(axis, dtype=np.float64)
-    return qm.from_axis_angle(axis / np.linalg.norm(axis, axis=-1, keepdims=True), np.asarray(angle, dtype=np.float64))
+def quat_conj(quat) -> np.ndarray:
+    """``qm.conjugate(quat)``."""
+    return qm.conjugate(_f64(quat))
 
 
-def quat_to_matrix(quat: Array) -> Array:
-    """Rotation matrices ``(..., 3, 3)`` of (normalised) quaternions ``(..., 4)``."""
-    return qm.to_matrix(quat_normalize(quat))
+def quat_from_axis_angle(axis, angle) -> np.ndarray:
+    """``qm.from_axis_angle`` about ``axis`` (..., 3), normalised here."""
+    axis = _f64(axis)
+    return qm.from_axis_angle(axis / np.linalg.norm(axis, axis=-1, keepdims=True), _f64(angle))
 
 
-def quat_rotate(quat: Array, vec: Array) -> Array:
-    """Rotate vectors ``(..., 3)`` by (normalised) quaternions ``(..., 4)``."""
-    return qm.apply(quat_normalize(quat), np.asarray(vec, dtype=np.float64))
+def quat_to_matrix(quat) -> np.ndarray:
+    """``qm.to_matrix(qm.unit(quat))``."""
+    return qm.to_matrix(qm.unit(quat))
 
 
-def yaw_of_matrix(rot: Array) -> Array:
-    """Heading ``psi = atan2(R[1, 0], R[0, 0])`` of rotation matrices (Z-up)."""
-    rot = np.asarray(rot, dtype=np.float64)
-    return np.arctan2(rot[..., 1, 0], rot[..., 0, 0])
-
-
-def rot_z(angle: Array | float) -> Array:
-    """Rotation matrices ``(..., 3, 3)`` about +Z by ``angle`` radians."""
-    angle = np.asarray(angle, dtype=np.float64)
-    c, s = np.cos(angle), np.sin(angle)
-    zero, one = np.zeros_like(angle), np.ones_like(angle)
-    return np.stack(
-        [np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)],
-        axis=-2,
-    )
+def quat_rotate(quat, vec) -> np.ndarray:
+    """``qm.apply(qm.unit(quat), vec)``."""
+    return qm.apply(qm.unit(quat), _f64(vec))

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.bridge.tracking import UnityController, UnityHand, UnityTracking
 from teleopit_teleop.frames import zup_to_unity_pose7
-from teleopit_teleop.rotations import quat_from_axis_angle, quat_mul, quat_rotate
 from teleopit_teleop.session import Session
 from teleopit_teleop.skeleton import BODY_INDEX, NUM_BODY_JOINTS, SMPL_PARENTS
 
@@ -60,7 +60,7 @@ _HEADSET_OFFSET_HEAD = np.array([0.0, 0.09, 0.07])  # eyes: forward and up of th
 
 
 def _rot(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    return quat_from_axis_angle(np.broadcast_to(axis, angle.shape + (3,)), angle)
+    return qm.from_axis_angle(np.broadcast_to(axis, angle.shape + (3,)), angle)  # axis: a unit vector
 
 
 def _body_local_quats(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,17 +85,17 @@ def _body_local_quats(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     head_yaw = np.deg2rad(30.0) * np.sin(two_pi * 0.1 * t)
     head_pitch = np.deg2rad(10.0) * np.sin(two_pi * 0.2 * t)  # positive: look down
     for joint, share in (("neck", 0.4), ("head", 0.6)):
-        local[:, b[joint]] = quat_mul(_rot(_Z, share * head_yaw), _rot(_X, -share * head_pitch))
+        local[:, b[joint]] = qm.multiply(_rot(_Z, share * head_yaw), _rot(_X, -share * head_pitch))
 
     # Left arm: lowered to the side, swinging forward and back, elbow slightly bent.
     swing = 0.3 * np.sin(two_pi * 0.3 * t)
-    local[:, b["left_shoulder"]] = quat_mul(_rot(_X, -swing), _rot(_Y, np.full(n, -1.3)))
+    local[:, b["left_shoulder"]] = qm.multiply(_rot(_X, -swing), _rot(_Y, np.full(n, -1.3)))
     local[:, b["left_elbow"]] = _rot(_Z, np.full(n, -0.3) - 0.2 * (1.0 + np.sin(two_pi * 0.3 * t)))
     # Right arm: raised and waving twice per 20 s.
     raise_ = 0.5 * (1.0 - np.cos(two_pi * 0.1 * t))
     local[:, b["right_shoulder"]] = _rot(_Y, 1.3 - 2.3 * raise_)
     wave = raise_ * (0.9 + 0.35 * np.sin(two_pi * 1.5 * t))
-    local[:, b["right_elbow"]] = quat_mul(_rot(_Z, 0.3 + 0.3 * raise_), _rot(_Y, -wave))
+    local[:, b["right_elbow"]] = qm.multiply(_rot(_Z, 0.3 + 0.3 * raise_), _rot(_Y, -wave))
     for side, sign in (("left", -1.0), ("right", 1.0)):
         local[:, b[f"{side}_wrist"]] = _rot(_Y, sign * 0.15 * np.sin(two_pi * 0.4 * t))
     return root, local
@@ -112,8 +112,8 @@ def body_fk(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             pos[:, j] = root
             quat[:, j] = local[:, j]
         else:
-            pos[:, j] = pos[:, parent] + quat_rotate(quat[:, parent], np.broadcast_to(BODY_REST_OFFSETS[j], (n, 3)))
-            quat[:, j] = quat_mul(quat[:, parent], local[:, j])
+            pos[:, j] = pos[:, parent] + qm.apply(qm.unit(quat[:, parent]), np.broadcast_to(BODY_REST_OFFSETS[j], (n, 3)))
+            quat[:, j] = qm.multiply(quat[:, parent], local[:, j])
     return pos, quat
 
 
@@ -149,7 +149,7 @@ def hand_fk(wrist_pos_w: np.ndarray, wrist_quat_w: np.ndarray, curl: np.ndarray,
     pos = np.broadcast_to(thumb_base, (n, 3)).copy()
     local_pos[:, 2] = pos
     for k, length in enumerate((0.035, 0.030, 0.025)):
-        pos = pos + length * quat_rotate(thumb_q, np.broadcast_to(thumb_dir, (n, 3)))
+        pos = pos + length * qm.apply(qm.unit(thumb_q), np.broadcast_to(thumb_dir, (n, 3)))
         local_pos[:, 3 + k] = pos
         local_quat[:, 3 + k] = thumb_q
     for f, (fwd, bones) in enumerate(_FINGERS):
@@ -163,11 +163,11 @@ def hand_fk(wrist_pos_w: np.ndarray, wrist_quat_w: np.ndarray, curl: np.ndarray,
             angle = angle + gain * (0.2 + 1.1 * curl) * (1.0 - 0.1 * f)
             q = _rot(_Y, sign * angle)
             local_quat[:, base + 1 + k] = q
-            pos = pos + length * quat_rotate(q, np.broadcast_to(out_dir, (n, 3)))
+            pos = pos + length * qm.apply(qm.unit(q), np.broadcast_to(out_dir, (n, 3)))
             local_pos[:, base + 2 + k] = pos
         local_quat[:, base + 4] = local_quat[:, base + 3]
-    joint_pos = wrist_pos_w[:, None] + quat_rotate(wrist_quat_w[:, None], local_pos)
-    joint_quat = quat_mul(np.broadcast_to(wrist_quat_w[:, None], (n, 26, 4)), local_quat)
+    joint_pos = wrist_pos_w[:, None] + qm.apply(qm.unit(wrist_quat_w[:, None]), local_pos)
+    joint_quat = qm.multiply(np.broadcast_to(wrist_quat_w[:, None], (n, 26, 4)), local_quat)
     return joint_pos, joint_quat
 
 
@@ -189,7 +189,7 @@ def synthetic_operator(duration_s: float = 20.0, rate_hz: float = 72.0) -> Sessi
     body_pos, body_quat = body_fk(t)
     b = BODY_INDEX
     head_q = body_quat[:, b["head"]]
-    head_pos = body_pos[:, b["head"]] + quat_rotate(head_q, np.broadcast_to(_HEADSET_OFFSET_HEAD, (n, 3)))
+    head_pos = body_pos[:, b["head"]] + qm.apply(qm.unit(head_q), np.broadcast_to(_HEADSET_OFFSET_HEAD, (n, 3)))
     head7 = zup_to_unity_pose7(head_pos, head_q)
     body7 = zup_to_unity_pose7(body_pos, body_quat)
     hands7 = {}

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from teleopit_teleop.rotations import quat_conj, quat_mul, quat_rotate
+from teleopit_envs.math import quat as qm
 
 
 @dataclass(frozen=True)
@@ -71,8 +71,8 @@ def head_yaw_pitch_in_torso(head_quat_w: np.ndarray, torso_quat_w: np.ndarray, c
     f = np.asarray(config.forward_axis, dtype=np.float64)
     u = np.asarray(config.up_axis, dtype=np.float64)
     left = np.cross(u, f)
-    rel = quat_mul(quat_conj(torso_quat_w), head_quat_w)
-    v = quat_rotate(rel, f)
+    torso, head = np.asarray(torso_quat_w, dtype=np.float64), np.asarray(head_quat_w, dtype=np.float64)
+    v = qm.apply(qm.unit(qm.multiply(qm.conjugate(torso), head)), f)
     yaw = math.atan2(float(v @ left), float(v @ f))
     pitch = math.atan2(-float(v @ u), math.hypot(float(v @ f), float(v @ left)))
     return ViewCommand(yaw, pitch)

@@ -1,7 +1,16 @@
-"""Batched quaternion and rotation helpers, (w, x, y, z), broadcasting over leading axes.
+"""Batched quaternion and rotation helpers, (w, x, y, z), broadcasting over leading axes: the project's one
+rotation vocabulary.
 
 Conventions: ``q`` rotates vectors from its body frame to the world frame,
-``quat_apply(q, v) = R(q) v``; ``quat_apply_inverse(q, v) = R(q)^T v``.
+``apply(q, v) = R(q) v``; ``apply_inverse(q, v) = R(q)^T v``. The helpers take unit quaternions as
+given (no normalisation, so the env's arithmetic stays fixed); :func:`unit` normalises device data.
+
+Two 6-D rotation layouts, both the first two columns of ``R`` (Zhou et al. 2019), are on-disk contracts:
+
+* ``sixd_rowmajor`` (:func:`to_sixd_rowmajor`, :func:`matrix_to_sixd_rowmajor`): ``R[:, :2]`` read row by
+  row, ``(r00, r01, r10, r11, r20, r21)``; the tracking observation's layout (trained policies).
+* ``sixd_colmajor`` (:func:`matrix_to_sixd_colmajor`, :func:`sixd_colmajor_to_matrix`): column by column,
+  ``(r00, r10, r20, r01, r11, r21)``; the LeRobot policy action's layout.
 """
 
 from __future__ import annotations
@@ -14,6 +23,18 @@ _EPS = 1e-12
 def normalize(q: np.ndarray) -> np.ndarray:
     """Unit quaternions (..., 4)."""
     return q / np.maximum(np.linalg.norm(q, axis=-1, keepdims=True), _EPS)
+
+
+def unit(q) -> np.ndarray:
+    """Unit quaternions (..., 4) as float64 from array-like device data (:func:`normalize`'s values).
+
+    Raises:
+        ValueError: a quaternion has (near) zero norm (< 1e-9).
+    """
+    q = np.asarray(q, dtype=np.float64)
+    if np.any(np.linalg.norm(q, axis=-1) < 1e-9):
+        raise ValueError("cannot normalize a zero-norm quaternion")
+    return normalize(q)
 
 
 _CONJ = np.array([1.0, -1.0, -1.0, -1.0])
@@ -106,13 +127,13 @@ def from_matrix(rot: np.ndarray) -> np.ndarray:
     return out.reshape(rot.shape[:-2] + (4,))
 
 
-def matrix_to_6d(mat: np.ndarray) -> np.ndarray:
-    """The 6-D rotation representation ``R[:, :2].reshape(-1)`` = (r00, r01, r10, r11, r20, r21)."""
+def matrix_to_sixd_rowmajor(mat: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) -> (..., 6): ``R[:, :2].reshape(-1)`` = (r00, r01, r10, r11, r20, r21) (the observation's layout)."""
     return mat[..., :, :2].reshape(*mat.shape[:-2], 6)
 
 
-def to_6d(q: np.ndarray) -> np.ndarray:
-    """(..., 6) first two columns of R(q), row-major (``matrix_to_6d(to_matrix(q))``, the same operations)."""
+def to_sixd_rowmajor(q: np.ndarray) -> np.ndarray:
+    """(..., 6) first two columns of R(q), row-major (``matrix_to_sixd_rowmajor(to_matrix(q))``, the same operations)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     out = np.empty(q.shape[:-1] + (6,), dtype=np.result_type(q.dtype, 2))
     out[..., 0] = 1 - 2 * (y * y + z * z)
@@ -122,6 +143,25 @@ def to_6d(q: np.ndarray) -> np.ndarray:
     out[..., 4] = 2 * (x * z - w * y)
     out[..., 5] = 2 * (y * z + w * x)
     return out
+
+
+#: The old name of :func:`to_sixd_rowmajor` (``teleopit_envs.tracking.observations`` still uses it).
+to_6d = to_sixd_rowmajor
+
+
+def matrix_to_sixd_colmajor(rot: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) -> (..., 6): first column then second column, (r00, r10, r20, r01, r11, r21) (the LeRobot action's)."""
+    return np.concatenate([rot[..., :, 0], rot[..., :, 1]], axis=-1)
+
+
+def sixd_colmajor_to_matrix(sixd: np.ndarray) -> np.ndarray:
+    """(..., 6) column-major 6-D -> (..., 3, 3) by Gram-Schmidt (the exact inverse for valid input)."""
+    a1, a2 = sixd[..., 0:3], sixd[..., 3:6]
+    b1 = a1 / np.linalg.norm(a1, axis=-1, keepdims=True)
+    a2 = a2 - np.sum(b1 * a2, axis=-1, keepdims=True) * b1
+    b2 = a2 / np.linalg.norm(a2, axis=-1, keepdims=True)
+    b3 = np.cross(b1, b2)
+    return np.stack([b1, b2, b3], axis=-1)
 
 
 def angle(q: np.ndarray) -> np.ndarray:
@@ -170,6 +210,23 @@ def yaw(q: np.ndarray) -> np.ndarray:
     """Heading angle of the body x-axis projected on the ground plane (...,)."""
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def yaw_from_matrix(rot: np.ndarray) -> np.ndarray:
+    """Heading ``psi = atan2(R[1, 0], R[0, 0])`` (...,) of rotation matrices (..., 3, 3) (Z-up; :func:`yaw` of R's quaternion)."""
+    rot = np.asarray(rot, dtype=np.float64)
+    return np.arctan2(rot[..., 1, 0], rot[..., 0, 0])
+
+
+def matrix_from_yaw(angle) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about +Z by ``angle`` (...,) radians."""
+    angle = np.asarray(angle, dtype=np.float64)
+    c, s = np.cos(angle), np.sin(angle)
+    zero, one = np.zeros_like(angle), np.ones_like(angle)
+    return np.stack(
+        [np.stack([c, -s, zero], -1), np.stack([s, c, zero], -1), np.stack([zero, zero, one], -1)],
+        axis=-2,
+    )
 
 
 def yaw_quat(q: np.ndarray) -> np.ndarray:

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 from scipy.spatial.transform import Rotation as R
 
 from teleopit_envs.math import quat as qm
@@ -26,8 +27,59 @@ def test_matches_scipy():
 def test_6d_is_first_two_columns_row_major():
     q = _rand_q(3)
     m = R.from_quat(qm.wxyz_to_xyzw(q)).as_matrix()
-    six = qm.to_6d(q)
+    six = qm.to_sixd_rowmajor(q)
     np.testing.assert_allclose(six, np.stack([m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1], m[:, 2, 0], m[:, 2, 1]], 1))
+    np.testing.assert_array_equal(qm.matrix_to_sixd_rowmajor(qm.to_matrix(q)), six)
+    assert qm.to_6d is qm.to_sixd_rowmajor  # the old name, same function
+
+
+def test_6d_colmajor_is_first_two_columns_column_by_column_and_inverts():
+    q = _rand_q(5)
+    m = R.from_quat(qm.wxyz_to_xyzw(q)).as_matrix()
+    six = qm.matrix_to_sixd_colmajor(m)
+    np.testing.assert_array_equal(six, np.stack([m[:, 0, 0], m[:, 1, 0], m[:, 2, 0], m[:, 0, 1], m[:, 1, 1], m[:, 2, 1]], 1))
+    np.testing.assert_allclose(qm.sixd_colmajor_to_matrix(six), m, atol=1e-12)
+    # Gram-Schmidt: a scaled, skewed pair still gives the rotation
+    skewed = np.concatenate([2.0 * m[:, :, 0], 0.5 * m[:, :, 1] + 0.3 * m[:, :, 0]], axis=-1)
+    np.testing.assert_allclose(qm.sixd_colmajor_to_matrix(skewed), m, atol=1e-12)
+
+
+def test_unit_normalises_array_likes_and_rejects_zero():
+    np.testing.assert_allclose(qm.unit([2.0, 0.0, 0.0, 0.0]), [1.0, 0.0, 0.0, 0.0])
+    q = rng.normal(size=(4, 4)).astype(np.float32)
+    out = qm.unit(q)
+    assert out.dtype == np.float64
+    np.testing.assert_array_equal(out, qm.normalize(q.astype(np.float64)))
+    with pytest.raises(ValueError, match="zero-norm"):
+        qm.unit(np.zeros((2, 4)))
+
+
+def test_yaw_from_matrix_and_matrix_from_yaw():
+    psi = rng.uniform(-np.pi, np.pi, 7)
+    rz = qm.matrix_from_yaw(psi)
+    np.testing.assert_allclose(rz, R.from_euler("z", psi[:, None]).as_matrix(), atol=1e-12)
+    np.testing.assert_allclose(qm.yaw_from_matrix(rz), psi, atol=1e-12)
+    q = _rand_q(7)
+    np.testing.assert_allclose(qm.yaw_from_matrix(qm.to_matrix(q)), qm.yaw(q), atol=1e-12)
+    assert qm.matrix_from_yaw(0.3).shape == (3, 3)
+
+
+def test_teleop_rotations_are_quat_compositions():
+    """teleopit_teleop.rotations (old names) gives quat.py's values, normalising its quaternions."""
+    from teleopit_teleop import rotations as rot
+
+    q, b = 1.7 * _rand_q(6), _rand_q(6)
+    v = rng.normal(size=(6, 3))
+    u = qm.normalize(q)
+    assert rot.quat_normalize is qm.unit and rot.matrix_to_quat is qm.from_matrix
+    assert rot.yaw_of_matrix is qm.yaw_from_matrix and rot.rot_z is qm.matrix_from_yaw
+    np.testing.assert_array_equal(rot.quat_mul(q, b), qm.multiply(q, b))
+    np.testing.assert_array_equal(rot.quat_conj(q), qm.conjugate(q))
+    np.testing.assert_array_equal(rot.quat_to_matrix(q), qm.to_matrix(u))
+    np.testing.assert_array_equal(rot.quat_rotate(q, v), qm.apply(u, v))
+    axis = np.array([0.0, 3.0, 4.0])
+    np.testing.assert_array_equal(rot.quat_from_axis_angle(axis, 0.4), qm.from_axis_angle(axis / 5.0, 0.4))
+    np.testing.assert_array_equal(rot.quat_mul([1, 0, 0, 0], [0, 1, 0, 0]), [0.0, 1.0, 0.0, 0.0])
 
 
 def test_euler_yaw_tilt_geodesic():

@@ -7,16 +7,14 @@ import math
 import numpy as np
 import pytest
 
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.policy_action import (
     from_policy_action,
-    matrix_to_sixd,
     policy_action_chunks,
     policy_action_dim,
     reference_dim,
-    sixd_to_matrix,
     to_policy_action,
 )
-from teleopit_teleop.rotations import quat_from_axis_angle, quat_to_matrix
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -35,8 +33,8 @@ def test_sizes_follow_the_hands():
 def test_hand_computed_example():
     # Origin: at (1, 2, 0.8) facing +90 deg yaw. Step 1: 0.1 m further along the heading
     # (world +Y), 0.75 m high, turned a further 30 deg.
-    q0 = quat_from_axis_angle(Z, math.pi / 2)
-    q1 = quat_from_axis_angle(Z, math.pi / 2 + math.pi / 6)
+    q0 = qm.from_axis_angle(Z, math.pi / 2)
+    q1 = qm.from_axis_angle(Z, math.pi / 2 + math.pi / 6)
     joints = np.arange(43.0)
     ref = np.stack([np.r_[1.0, 2.0, 0.8, q0, joints], np.r_[1.0, 2.1, 0.75, q1, joints + 1]])
     act = to_policy_action(ref)
@@ -59,27 +57,25 @@ def test_round_trip(seed):
     np.testing.assert_allclose(back[:, 7:], ref[:, 7:], atol=1e-12)
     # Quaternions agree up to sign.
     np.testing.assert_allclose(np.abs(np.sum(back[:, 3:7] * ref[:, 3:7], axis=-1)), 1.0, atol=1e-10)
-    np.testing.assert_allclose(quat_to_matrix(back[:, 3:7]), quat_to_matrix(ref[:, 3:7]), atol=1e-10)
+    np.testing.assert_allclose(qm.to_matrix(back[:, 3:7]), qm.to_matrix(ref[:, 3:7]), atol=1e-10)
 
 
 def test_action_is_invariant_to_where_and_which_way_the_clip_starts():
     rng = np.random.default_rng(9)
     ref = random_ref(rng)
-    shift = quat_from_axis_angle(Z, 1.1)
+    shift = qm.from_axis_angle(Z, 1.1)
     moved = ref.copy()
-    rot = quat_to_matrix(shift)
+    rot = qm.to_matrix(shift)
     moved[:, :2] = (ref[:, :3] @ rot.T)[:, :2] + [3.0, -4.0]
-    from teleopit_teleop.rotations import quat_mul
-
-    moved[:, 3:7] = quat_mul(np.broadcast_to(shift, (len(ref), 4)), ref[:, 3:7])
+    moved[:, 3:7] = qm.multiply(np.broadcast_to(shift, (len(ref), 4)), ref[:, 3:7])
     np.testing.assert_allclose(to_policy_action(moved), to_policy_action(ref), atol=1e-10)
 
 
 def test_sixd_round_trip():
     rng = np.random.default_rng(2)
     q = rng.normal(size=(20, 4))
-    rot = quat_to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
-    np.testing.assert_allclose(sixd_to_matrix(matrix_to_sixd(rot)), rot, atol=1e-12)
+    rot = qm.to_matrix(qm.unit(q))
+    np.testing.assert_allclose(qm.sixd_colmajor_to_matrix(qm.matrix_to_sixd_colmajor(rot)), rot, atol=1e-12)
 
 
 def test_chunks_cover_every_frame():
