@@ -19,7 +19,12 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from teleopit_agents.checkpoint import cfg_from_dict
 from teleopit_agents.models import GaussianActor
+from teleopit_agents.ppo import make_models
+from teleopit_agents.safe_load import load_checkpoint  # weights-only: a checkpoint cannot run code
+from teleopit_envs.robots.g1_model import xml_sha256
+from teleopit_envs.tracking.contract import paper_contract
 from teleopit_envs.tracking.observations import POLICY_DIM
 
 HISTORY = 10
@@ -40,16 +45,11 @@ class DeterministicPolicy(nn.Module):
 
 
 def actor_from_checkpoint(path: str | Path) -> tuple[GaussianActor, dict]:
-    from teleopit_agents.ppo import cfg_from_dict, make_models
-    from teleopit_agents.safe_load import load_checkpoint  # weights-only: a checkpoint cannot run code
-
     ck = load_checkpoint(Path(path))
     cfg = cfg_from_dict(ck["cfg"])
     actor, _ = make_models(cfg)
     actor.load_state_dict(ck["actor"])
     actor.eval()
-    from teleopit_envs.robots.g1_model import xml_sha256
-
     meta = {
         "env_id": cfg.env_id,
         "g1_xml_sha256": ck.get("g1_xml_sha256") or xml_sha256(),
@@ -69,8 +69,6 @@ def actor_from_checkpoint(path: str | Path) -> tuple[GaussianActor, dict]:
 def export_contract(g1_xml_sha256: str, name: str = "g1track"):
     """The contract written beside every export: the paper's (what ``Teleopit/G1Track-v0`` trains under),
     with the hash of the ``g1_mjlab.xml`` the checkpoint was trained on."""
-    from teleopit_envs.tracking.contract import paper_contract
-
     return paper_contract(xml_sha256=g1_xml_sha256, history_length=HISTORY, name=name)
 
 

@@ -19,7 +19,11 @@ import os
 from collections.abc import Iterator
 from typing import Any
 
+import torch
+from torchrl.collectors import Collector
+
 from teleopit_agents.config import TrainCfg
+from teleopit_agents.env_factory import make_env
 
 RAY_MISSING = (
     "--collector ray needs Ray, which is not installed: pip install 'ray>=2.9' "
@@ -37,10 +41,6 @@ def _require_ray():
 
 def worker_env(cfg: TrainCfg, num_envs: int, worker_index: int, threads: int | None = None):
     """The env of one Ray worker (runs on the worker): one batched env sized to the worker's CPUs."""
-    import torch
-
-    from teleopit_agents.ppo import make_env
-
     if threads is None:
         threads = _assigned_cpus() or os.cpu_count() or 1
     torch.set_num_threads(threads)
@@ -104,8 +104,6 @@ def make_ray_collector(
             ``RAY_ADDRESS`` or a local Ray).
     """
     ray = _require_ray()
-    from torchrl.collectors import Collector
-
     k, n, t = cfg.num_workers, cfg.num_envs, cfg.ppo.steps_per_env
     if k < 1:
         raise ValueError(f"num_workers must be >= 1 for the ray collector, got {k}")

@@ -52,8 +52,9 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from torch import nn
 
 from teleopit_agents.config import TrainCfg
+from teleopit_agents.env_factory import make_vector_env
 from teleopit_agents.models import HistoryEncoder
-from teleopit_agents.ppo import adapt_lr, make_vector_env
+from teleopit_agents.ppo_update import adapt_lr
 from teleopit_agents.sb3_vecenv import TrackingSB3VecEnv
 
 MODEL_NAME = "sb3_model.zip"

@@ -11,7 +11,7 @@ the privileged ``critic`` observation: SB3's critic is therefore *not* privilege
 
 Example:
     >>> from teleopit_agents.config import TrainCfg
-    >>> from teleopit_agents.ppo import make_vector_env
+    >>> from teleopit_agents.env_factory import make_vector_env
     >>> venv = TrackingSB3VecEnv(make_vector_env(TrainCfg(num_envs=8, motions="builtin")))
     >>> obs = venv.reset()                    # {"policy": (8, 167), "policy_history": (8, 10, 167)}
     >>> obs, rew, done, infos = venv.step(venv.action_space.sample()[None].repeat(8, 0))

@@ -8,7 +8,7 @@ from torch.distributions import Independent, Normal
 from torchrl.collectors import Collector
 from torchrl.objectives.value import GAE
 
-from teleopit_agents import ppo
+from teleopit_agents import ppo, ppo_update
 from teleopit_agents.config import NetworkCfg, preset
 from teleopit_agents.mirror_batch import mirrored_twin
 from teleopit_envs.tracking.mirror import mirror_action, mirror_critic_obs, mirror_policy_history, mirror_policy_obs
@@ -73,7 +73,7 @@ def test_old_quantities_are_the_collecting_networks_at_the_mirrored_inputs(setup
         logp = Independent(Normal(loc, scale), 1).log_prob(twin.get(tk.action))
     # the ratio at the first mini-batch is exactly 1 and the KL exactly 0 on the twins, as on collected samples
     torch.testing.assert_close(twin.get(tk.sample_log_prob), logp.reshape(twin.get(tk.sample_log_prob).shape))
-    assert float(ppo.gaussian_kl(twin.get("loc"), twin.get("scale"), loc, scale)) == pytest.approx(0.0, abs=1e-7)
+    assert float(ppo_update.gaussian_kl(twin.get("loc"), twin.get("scale"), loc, scale)) == pytest.approx(0.0, abs=1e-7)
     torch.testing.assert_close(twin.get(tk.value), value.reshape(twin.get(tk.value).shape))
     # ... and they are recomputed, not copied: the policy is not mirror-symmetric
     assert not torch.allclose(twin.get(tk.sample_log_prob), flat.get(tk.sample_log_prob))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from teleopit_agents import ppo
+from teleopit_agents import ppo, ppo_update
 from teleopit_agents.config import NetworkCfg, PPOCfg, apply_overrides, preset
 from teleopit_agents.models import HistoryEncoder, RunningNorm
 from teleopit_agents.toy_env import TOY_ID, register_toy
@@ -144,18 +144,18 @@ def test_kl_comes_from_the_loss_forward_pass(tmp_path):
 
 
 def test_adaptive_lr_rule():
-    assert ppo.adapt_lr(1e-3, 0.05, 0.01, 1e-5, 1e-2) == pytest.approx(1e-3 / 1.5)
-    assert ppo.adapt_lr(1e-3, 0.001, 0.01, 1e-5, 1e-2) == pytest.approx(1.5e-3)
-    assert ppo.adapt_lr(1e-3, 0.01, 0.01, 1e-5, 1e-2) == 1e-3
-    assert ppo.adapt_lr(1e-5, 0.5, 0.01, 1e-5, 1e-2) == 1e-5  # clamped
-    assert ppo.adapt_lr(9e-3, 0.0001, 0.01, 1e-5, 1e-2) == 1e-2
+    assert ppo_update.adapt_lr(1e-3, 0.05, 0.01, 1e-5, 1e-2) == pytest.approx(1e-3 / 1.5)
+    assert ppo_update.adapt_lr(1e-3, 0.001, 0.01, 1e-5, 1e-2) == pytest.approx(1.5e-3)
+    assert ppo_update.adapt_lr(1e-3, 0.01, 0.01, 1e-5, 1e-2) == 1e-3
+    assert ppo_update.adapt_lr(1e-5, 0.5, 0.01, 1e-5, 1e-2) == 1e-5  # clamped
+    assert ppo_update.adapt_lr(9e-3, 0.0001, 0.01, 1e-5, 1e-2) == 1e-2
 
 
 def test_gaussian_kl_against_closed_form():
     lo, so = torch.tensor([[0.0, 1.0]]), torch.tensor([[1.0, 0.5]])
     ln, sn = torch.tensor([[0.5, 1.0]]), torch.tensor([[1.0, 1.0]])
     expected = 0.125 + (np.log(2.0) + 0.25 / 2 - 0.5)
-    assert float(ppo.gaussian_kl(lo, so, ln, sn)) == pytest.approx(expected)
+    assert float(ppo_update.gaussian_kl(lo, so, ln, sn)) == pytest.approx(expected)
 
 
 def test_presets_and_overrides():
