@@ -14,6 +14,11 @@ variants that keep the network), e.g.::
     teleopit bench learn --minutes 20 --out out/learn/kl002 ppo.desired_kl=0.02
 
 Never run it beside a training job (pause it with ``kill -STOP PID``, resume with ``kill -CONT PID``).
+
+``--env-steps N`` budgets env-steps instead of wall time (it stops at the first iteration boundary at or past N
+env-steps done in this run): that figure is *learning per env-step*, which other load on the machine does not
+move, so arms run on a shared machine stay comparable; throughput is then measured apart, on a quiet machine,
+by ``teleopit bench ppo`` (learning per CPU-hour is the two together).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -50,7 +56,7 @@ def evaluate_val(policy_path: Path, spec: str, split: str, stride_s: float, max_
 
 
 def run(
-    minutes: float,
+    minutes: float | None,
     config: str,
     overrides: list[str],
     out: Path,
@@ -59,18 +65,27 @@ def run(
     stride_s: float,
     max_windows: int | None = None,
     resume: Path | None = None,
+    env_steps: int | None = None,
 ) -> dict:
+    """Train under one budget (``minutes`` of wall time, or ``env_steps`` done in this run), then evaluate."""
+    if (minutes is None) == (env_steps is None):
+        raise ValueError(f"give exactly one budget: minutes={minutes!r}, env_steps={env_steps!r}")
     from teleopit_agents import ppo
     from teleopit_agents.config import apply_overrides, preset
     from teleopit_agents.export import export
 
-    base = ppo.cfg_from_dict(ppo.load_checkpoint(resume)["cfg"]) if resume is not None else preset(config)
+    ck = ppo.load_checkpoint(resume) if resume is not None else None
+    base = ppo.cfg_from_dict(ck["cfg"]) if ck is not None else preset(config)
     cfg = apply_overrides(base, overrides)
     cfg = dataclasses.replace(cfg, log_dir=str(out / "run"), checkpoint_every=10**9)
+    steps0, it0 = (int(ck["env_steps"]), int(ck["iteration"])) if ck is not None else (0, 0)
+    # ppo.train counts iterations from the checkpoint's; the budget is this run's.
+    max_iterations = it0 + math.ceil(env_steps / (cfg.num_envs * cfg.ppo.steps_per_env)) if env_steps is not None else None
+    max_wall_s = 60.0 * minutes if minutes is not None else None
     start = machine.snapshot()
     with OthersMonitor() as others:
         t0 = time.perf_counter()
-        last = ppo.train(cfg, resume=resume, progress=False, max_wall_s=60.0 * minutes)
+        last = ppo.train(cfg, resume=resume, progress=False, max_wall_s=max_wall_s, max_iterations=max_iterations)
         train_s = time.perf_counter() - t0
     paths = export(out / "run" / "checkpoint.pt", out / "policy", formats=("torchscript",))
     t1 = time.perf_counter()
@@ -86,7 +101,9 @@ def run(
         "resumed_from": str(resume) if resume else None,
         "overrides": overrides,
         "budget_minutes": minutes,
+        "budget_env_steps": env_steps,
         "env_steps": int(last.get("env_steps", 0)),
+        "env_steps_this_run": int(last.get("env_steps", 0)) - steps0,
         "iterations": int(last.get("iteration", 0)),
         "train_wall_s": train_s,
         "env_steps_per_s": steps_per_s,
@@ -116,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=__doc__.split("\n", 1)[1],
     )
-    p.add_argument("--minutes", type=float, required=True, help="training wall-time budget")
+    budget = p.add_mutually_exclusive_group(required=True)
+    budget.add_argument("--minutes", type=float, help="training wall-time budget")
+    budget.add_argument("--env-steps", type=int, help="env-steps budget (this run's): learning per env-step, load-independent")
     p.add_argument("--config", default="cpu", choices=["cpu", "paper"])
     p.add_argument("--out", type=Path, default=Path("out/bench_learn"))
     p.add_argument("--spec", default=str(DEFAULT_SPEC), help="dataset spec whose split is evaluated")
@@ -132,16 +151,27 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("overrides", nargs="*", help="field=value, e.g. ppo.desired_kl=0.02 num_envs=512")
     args = p.parse_args(argv)
-    if args.minutes <= 0:
+    if args.minutes is not None and args.minutes <= 0:
         p.error(f"--minutes must be > 0, got {args.minutes}")
+    if args.env_steps is not None and args.env_steps <= 0:
+        p.error(f"--env-steps must be > 0, got {args.env_steps}")
     args.out.mkdir(parents=True, exist_ok=True)
     result = run(
-        args.minutes, args.config, args.overrides, args.out, args.spec, args.split, args.stride, args.max_windows, args.resume
+        args.minutes,
+        args.config,
+        args.overrides,
+        args.out,
+        args.spec,
+        args.split,
+        args.stride,
+        args.max_windows,
+        args.resume,
+        args.env_steps,
     )
     (args.out / "learn.json").write_text(json.dumps(result, indent=2))
     v = result["val"]
     print(
-        f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps']:,} env-steps in "
+        f"{args.config} {' '.join(args.overrides) or '(preset)'}: {result['env_steps_this_run']:,} env-steps in "
         f"{result['train_wall_s']:.0f} s ({result['env_steps_per_s'] or float('nan'):.0f}/s); val n={v['windows']} "
         f"survival {v['survival']:.3f} SR {v['sr']:.2f}; contended={result['machine']['contended']}"
     )
