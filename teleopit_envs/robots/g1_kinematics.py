@@ -12,8 +12,12 @@ sites, the viewer model with hands and neck; their extra joints stay at ``qpos0`
 
 :func:`body_velocity_w` turns MuJoCo's ``cvel`` (the spatial velocity of each body about the centre
 of mass of its kinematic tree's root subtree) into the linear velocity of each body's *origin* and
-its angular velocity, both in the world frame; the tracking env, the simulated robot and the real
-robot's link all use it.
+its angular velocity, both in the world frame.
+
+Users: the motion library's reference FK (:mod:`teleopit_envs.motion.fk`), the teleop reference processor,
+body retargeting (the G1 as a source skeleton, the foot report on the IK model), the meshcat viewer's
+reference skeleton (on the viewer model), the Unitree link (joints + IMU -> poses and velocities), and
+:func:`body_velocity_w` in the tracking env's measured state and the simulated robot's.
 """
 
 from __future__ import annotations
