@@ -16,14 +16,15 @@ monotonic time of arrival. Specs understood by :func:`make_source`:
   suit's streamer (:class:`~teleopit_teleop.inputs.bvh.BvhUdpSource`; wire format in
   :mod:`teleopit_teleop.inputs.bvh`), port 7002 by default, bound to ``listen`` (127.0.0.1).
 * ``xrobotoolkit`` - the XRoboToolkit PC Service through the ``xrobotoolkit-sdk`` package
-  (:class:`~teleopit_teleop.inputs.xrobotoolkit.XRoboToolkitSource`, ``teleop`` extra; imported
-  only when this input is built).
+  (:class:`~teleopit_teleop.inputs.xrobotoolkit.XRoboToolkitSource`, ``teleop`` extra; the SDK is
+  imported only when this input is built).
 
 Replays of sessions go over the real protocol by default: a bridge server on an ephemeral
 loopback port and a headset stand-in client playing the session into it
 (``transport="inproc"`` skips the network). Replays never start discovery.
 
-Each source declares :attr:`XRSource.body_spec`: the skeleton its ``XRFrame`` bodies carry and
+The base class :class:`~teleopit_teleop.inputs.source.XRSource` lives in :mod:`teleopit_teleop.inputs.source`
+(re-exported here). Each source declares :attr:`XRSource.body_spec`: the skeleton its ``XRFrame`` bodies carry and
 the body mapping that retargets it (the PICO SMPL 24 with ``pico_smpl`` unless it says otherwise).
 """
 
@@ -31,87 +32,17 @@ from __future__ import annotations
 
 import threading
 import time
-from abc import ABC, abstractmethod
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Self
 
 from teleopit_teleop.bridge.client import ClientConfig, HeadsetClient
-from teleopit_teleop.bridge.server import BridgeConfig, BridgeEvent, BridgeServer
-from teleopit_teleop.bridge.tracking import UnityTracking
-from teleopit_teleop.channels import LatestChannel, Stamped
-from teleopit_teleop.frames import unity_to_xr_frame
+from teleopit_teleop.bridge.server import BridgeConfig, BridgeServer
+from teleopit_teleop.inputs.bvh import DEFAULT_UDP_PORT, BvhReplaySource, BvhUdpSource
+from teleopit_teleop.inputs.source import RawListener, XRSource
+from teleopit_teleop.inputs.xrobotoolkit import XRoboToolkitSource
 from teleopit_teleop.session import Session, load_session
-from teleopit_teleop.xr_frame import XRFrame
 
-if TYPE_CHECKING:
-    from teleopit_teleop.inputs.body import BodySpec
-
-
-class XRSource(ABC):
-    """An operator tracking input.
-
-    Subclasses implement :meth:`start` and :meth:`stop` and publish into
-    ``self.channel``. Use as a context manager.
-    """
-
-    def __init__(self, name: str) -> None:
-        self.name = name
-        self.channel: LatestChannel[XRFrame] = LatestChannel(f"xr/{name}")
-        self.events: LatestChannel[BridgeEvent] = LatestChannel(f"xr/{name}/events")
-        self._event_listeners: list[Callable[[BridgeEvent], None]] = []
-
-    def add_event_listener(self, listener: Callable[[BridgeEvent], None]) -> None:
-        """Also call ``listener`` with every event of this source (the runtime records them in ``/events``).
-
-        Events also go to ``self.events`` (latest only); a listener sees each one.
-        """
-        self._event_listeners.append(listener)
-
-    def _emit_event(self, event: BridgeEvent) -> None:
-        self.events.publish(event)
-        for listener in list(self._event_listeners):
-            listener(event)
-
-    @abstractmethod
-    def start(self) -> None:
-        """Begin producing frames (non-blocking)."""
-
-    @abstractmethod
-    def stop(self) -> None:
-        """Stop producing frames and release resources."""
-
-    def _stop_thread(self, timeout_s: float = 2.0) -> None:
-        """For sources that produce on a thread of their own: set ``self._stop`` and join ``self._thread``."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=timeout_s)
-
-    @property
-    def body_spec(self) -> BodySpec | None:
-        """The skeleton of this source's ``XRFrame`` bodies (``None``: not known yet, e.g. before a
-        ``bvh-udp`` header). Default: the PICO SMPL 24 with the ``pico_smpl`` mapping."""
-        from teleopit_teleop.inputs.body import pico_body_spec
-
-        return pico_body_spec()
-
-    def latest(self) -> Stamped[XRFrame] | None:
-        """The newest frame, or ``None`` before the first."""
-        return self.channel.latest()
-
-    def stats(self) -> dict[str, float]:
-        """Counters for reports (published, overwritten, dropped...)."""
-        return {"published": self.channel.published, "overwritten": self.channel.overwritten}
-
-    def _publish_unity(self, tracking: UnityTracking, recv_ns: int) -> None:
-        self.channel.publish(unity_to_xr_frame(tracking), recv_ns)
-
-    def __enter__(self) -> Self:
-        self.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
+__all__ = ["BridgeSource", "RawListener", "ReplaySource", "SourceOptions", "XRSource", "bridge_stats", "load_replay",
+           "make_source"]  # fmt: skip
 
 
 class BridgeSource(XRSource):
@@ -123,7 +54,7 @@ class BridgeSource(XRSource):
 
     def __init__(self, config: BridgeConfig | None = None) -> None:
         super().__init__("pico")
-        self.server = BridgeServer(config, on_tracking=self._publish_unity, on_event=self._emit_event)
+        self.server = BridgeServer(config, on_tracking=self.publish_unity, on_event=self._emit_event)
 
     def start(self) -> None:
         self.server.start()
@@ -177,7 +108,7 @@ class ReplaySource(XRSource):
         if self.transport == "tcp":
             self.server = BridgeServer(
                 BridgeConfig(host="127.0.0.1", port=0, discovery=False),
-                on_tracking=self._publish_unity,
+                on_tracking=self.publish_unity,
                 on_event=self._emit_event,
             )
             host, port = self.server.start()
@@ -199,7 +130,7 @@ class ReplaySource(XRSource):
                         break
                     if self._stop.is_set():
                         break
-                    self._publish_unity(tracking, time.monotonic_ns())
+                    self.publish_unity(tracking, time.monotonic_ns())
         except OSError:
             pass  # the loopback link went away during stop()
         finally:
@@ -293,8 +224,6 @@ def make_source(spec: str, options: SourceOptions | None = None) -> XRSource:
             raise ValueError("replay inputs never start discovery; drop --discovery")
         target, params = _split_query(spec[len("replay:") :], "replay")
         if target.lower().endswith(".bvh"):
-            from teleopit_teleop.inputs.bvh import BvhReplaySource
-
             return BvhReplaySource(target, params.get("mapping", opts.body_mapping), loop=opts.loop)
         if params:
             raise ValueError(f"input {spec!r}: '?mapping=' applies to .bvh replays only")
@@ -303,15 +232,11 @@ def make_source(spec: str, options: SourceOptions | None = None) -> XRSource:
         return BridgeSource(BridgeConfig(host=opts.listen, port=opts.port, discovery=opts.discovery,
                                          takeover=opts.takeover, token=opts.token))  # fmt: skip
     if spec == "bvh-udp" or spec.startswith(("bvh-udp:", "bvh-udp?")):
-        from teleopit_teleop.inputs.bvh import DEFAULT_UDP_PORT, BvhUdpSource
-
         base, params = _split_query(spec, "bvh-udp")
         port = DEFAULT_UDP_PORT if base == "bvh-udp" else _int_option(spec, "PORT", base[len("bvh-udp:") :])
         avatar = _int_option(spec, "avatar", params["avatar"]) if "avatar" in params else None
         return BvhUdpSource(opts.listen, port, params.get("header"), params.get("mapping", opts.body_mapping), avatar)
     if spec == "xrobotoolkit" or spec.startswith("xrobotoolkit?"):
-        from teleopit_teleop.inputs.xrobotoolkit import XRoboToolkitSource
-
         _, params = _split_query(spec, "xrobotoolkit")
         if "rate" not in params:
             return XRoboToolkitSource()

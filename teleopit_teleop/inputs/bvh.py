@@ -66,7 +66,7 @@ from teleopit_envs.body.frame import HumanFrame
 from teleopit_envs.body.mapping import load_mapping
 from teleopit_envs.math import quat as qm
 from teleopit_teleop.inputs.body import BodySpec, detect_mapping, head_joint_of, torso_joint_of
-from teleopit_teleop.sources import XRSource
+from teleopit_teleop.inputs.source import XRSource
 from teleopit_teleop.xr_frame import XRFrame
 
 DEFAULT_UDP_PORT = 7002

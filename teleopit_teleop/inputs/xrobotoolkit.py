@@ -43,8 +43,8 @@ import numpy as np
 
 from teleopit_teleop.bridge.tracking import TrackingError, UnityController, UnityHand, UnityTracking
 from teleopit_teleop.bridge.validate import TrackingValidator
+from teleopit_teleop.inputs.source import XRSource
 from teleopit_teleop.skeleton import NUM_BODY_JOINTS, NUM_HAND_JOINTS
-from teleopit_teleop.sources import XRSource
 
 SDK_MODULE = "xrobotoolkit_sdk"
 
@@ -193,7 +193,7 @@ class XRoboToolkitSource(XRSource):
             self._count("sdk_error", repr(exc))
             return False
         self._last_stamp = (stamp, body_stamp)
-        self._publish_unity(tracking, time.monotonic_ns() if recv_ns is None else recv_ns)
+        self.publish_unity(tracking, time.monotonic_ns() if recv_ns is None else recv_ns)
         return True
 
     def _count(self, reason: str, message: str) -> None:

@@ -1,9 +1,9 @@
-"""The runtime's loops, one class each; :mod:`.runtime` wires them to workers and channels.
+"""The runtime's loops, one class each; :mod:`.wiring` connects them to workers and channels.
 
 ==================  ========  =========  ==============================================================
 loop                rate      critical   does
 ==================  ========  =========  ==============================================================
-``XRCapture``       arrival   yes        source channel -> runtime XR channel (+ raw JSON for /xr/raw)
+``XRCapture``       arrival   yes        source channel -> one XR channel per consumer (+ hand process input)
 ``HandLoop``        <= 60 Hz  no         26 OpenXR joints -> MediaPipe 21 -> SLSQP -> hand driver
 ``ViewLoop``        <= 60 Hz  no         head vs torso (SMPL spine3) -> yaw/pitch command
 ``ControlLoop``     50 Hz     yes        body retargeting, ReferenceProcessor, modes, policy -> targets

@@ -227,8 +227,7 @@ def test_every_shape_over_the_bridge_reaches_the_source_with_absent_sections_cou
 
     src = BridgeSource(BridgeConfig(port=0))
     got = []
-    original = src.server._on_tracking
-    src.server._on_tracking = lambda tr, ns: (got.append(tr), original(tr, ns))
+    src.add_raw_listener(lambda tr, ns: got.append(tr))
     src.start()
     try:
         with socket.create_connection(src.server.address, timeout=2.0) as sock:

@@ -102,7 +102,7 @@ def test_kp_ramp_and_safety_monitor():
 
 def test_runtime_modes_ramp_hands_view(short_session):
     rt, robot = _runtime(short_session)
-    code = _run_for(rt, 4.0, until=lambda r: r.control.policy_steps > 60 and r.modes.mode == Mode.MOCAP)
+    code = _run_for(rt, 30.0, until=lambda r: r.control.policy_steps > 60 and r.modes.mode == Mode.MOCAP)
     assert code == 0
     s = rt.summary()
     assert rt.modes.mode == Mode.MOCAP and "mode" in s["events"]

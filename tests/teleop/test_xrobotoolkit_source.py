@@ -85,13 +85,7 @@ def sdk(monkeypatch):
 
 def _publish_log(src):
     got = []
-    original = src._publish_unity
-
-    def publish(tracking, recv_ns):
-        got.append(tracking)
-        original(tracking, recv_ns)
-
-    src._publish_unity = publish
+    src.add_raw_listener(lambda tracking, recv_ns: got.append(tracking))
     return got
 
 
@@ -225,7 +219,7 @@ def test_runtime_retargets_the_sdk_body(sdk, short_session):
     s = rt.summary()
     assert s["body"]["mapping"] == "pico_smpl" and s["body"]["human_height"] == 1.70
     assert s["body"]["frames_out"] > 20 and rt.control.policy_steps > 20
-    assert rt._raw_tracking is not None  # the poll is tapped for /xr/raw like a bridge message
+    assert rt.raw_tap.latest is not None  # the poll reaches the /xr/raw tap like a bridge message
     assert rt.view.TORSO_JOINT == 9  # PICO keeps the SMPL spine3 default
 
 
