@@ -145,10 +145,6 @@ def to_sixd_rowmajor(q: np.ndarray) -> np.ndarray:
     return out
 
 
-#: The old name of :func:`to_sixd_rowmajor` (``teleopit_envs.tracking.observations`` still uses it).
-to_6d = to_sixd_rowmajor
-
-
 def matrix_to_sixd_colmajor(rot: np.ndarray) -> np.ndarray:
     """(..., 3, 3) -> (..., 6): first column then second column, (r00, r10, r20, r01, r11, r21) (the LeRobot action's)."""
     return np.concatenate([rot[..., :, 0], rot[..., :, 1]], axis=-1)

@@ -37,7 +37,7 @@ def ref_joint_vel(r: RobotState, f: ReferenceFrame) -> np.ndarray:
 
 def ref_anchor_ori_b(r: RobotState, f: ReferenceFrame) -> np.ndarray:
     """6-D of R(q_robot_torso^-1 q_ref_torso)."""
-    return qm.to_6d(qm.multiply(qm.conjugate(r.anchor_quat_w), f.anchor_quat_w))
+    return qm.to_sixd_rowmajor(qm.multiply(qm.conjugate(r.anchor_quat_w), f.anchor_quat_w))
 
 
 def ref_anchor_pos_b(r: RobotState, f: ReferenceFrame) -> np.ndarray:
@@ -97,7 +97,7 @@ def robot_body_pos_b(r: RobotState, f: ReferenceFrame) -> np.ndarray:
 def robot_body_ori_b(r: RobotState, f: ReferenceFrame) -> np.ndarray:
     """6-D orientations of the robot's tracked bodies in the robot anchor frame (N, 84)."""
     rel = qm.multiply(qm.conjugate(r.anchor_quat_w)[:, None], r.body_quat_w)
-    six = qm.to_6d(rel)
+    six = qm.to_sixd_rowmajor(rel)
     return six.reshape(six.shape[0], -1)
 
 
@@ -190,7 +190,7 @@ def all_terms(r: RobotState, f: ReferenceFrame) -> dict[str, np.ndarray]:
     )
     rot = qm.apply_inverse(anchor_q[:, None], vec)
     # Orientations relative to the robot anchor: the ref anchor, then the 14 bodies.
-    six = qm.to_6d(
+    six = qm.to_sixd_rowmajor(
         qm.multiply(qm.conjugate(anchor_q)[:, None], np.concatenate((f.anchor_quat_w[:, None], r.body_quat_w), axis=1))
     )
     grav = qm.gravity_in_frame(np.stack((r.pelvis_quat_w, f.anchor_quat_w), axis=1))

@@ -30,7 +30,6 @@ def test_6d_is_first_two_columns_row_major():
     six = qm.to_sixd_rowmajor(q)
     np.testing.assert_allclose(six, np.stack([m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1], m[:, 2, 0], m[:, 2, 1]], 1))
     np.testing.assert_array_equal(qm.matrix_to_sixd_rowmajor(qm.to_matrix(q)), six)
-    assert qm.to_6d is qm.to_sixd_rowmajor  # the old name, same function
 
 
 def test_6d_colmajor_is_first_two_columns_column_by_column_and_inverts():
@@ -62,24 +61,6 @@ def test_yaw_from_matrix_and_matrix_from_yaw():
     q = _rand_q(7)
     np.testing.assert_allclose(qm.yaw_from_matrix(qm.to_matrix(q)), qm.yaw(q), atol=1e-12)
     assert qm.matrix_from_yaw(0.3).shape == (3, 3)
-
-
-def test_teleop_rotations_are_quat_compositions():
-    """teleopit_teleop.rotations (old names) gives quat.py's values, normalising its quaternions."""
-    from teleopit_teleop import rotations as rot
-
-    q, b = 1.7 * _rand_q(6), _rand_q(6)
-    v = rng.normal(size=(6, 3))
-    u = qm.normalize(q)
-    assert rot.quat_normalize is qm.unit and rot.matrix_to_quat is qm.from_matrix
-    assert rot.yaw_of_matrix is qm.yaw_from_matrix and rot.rot_z is qm.matrix_from_yaw
-    np.testing.assert_array_equal(rot.quat_mul(q, b), qm.multiply(q, b))
-    np.testing.assert_array_equal(rot.quat_conj(q), qm.conjugate(q))
-    np.testing.assert_array_equal(rot.quat_to_matrix(q), qm.to_matrix(u))
-    np.testing.assert_array_equal(rot.quat_rotate(q, v), qm.apply(u, v))
-    axis = np.array([0.0, 3.0, 4.0])
-    np.testing.assert_array_equal(rot.quat_from_axis_angle(axis, 0.4), qm.from_axis_angle(axis / 5.0, 0.4))
-    np.testing.assert_array_equal(rot.quat_mul([1, 0, 0, 0], [0, 1, 0, 0]), [0.0, 1.0, 0.0, 0.0])
 
 
 def test_euler_yaw_tilt_geodesic():

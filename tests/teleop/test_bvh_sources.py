@@ -12,6 +12,7 @@ import pytest
 
 from teleopit_envs.body.bvh import load_bvh
 from teleopit_envs.body.errors import BodyInputError
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.inputs.bvh import (
     REORDER_WINDOW,
     BvhReplaySource,
@@ -22,7 +23,6 @@ from teleopit_teleop.inputs.bvh import (
     parse_bvh_header,
     send_bvh,
 )
-from teleopit_teleop.rotations import quat_to_matrix
 from teleopit_teleop.sources import SourceOptions, make_source
 
 SHARED_BVH = "motions/human_bvh/251021_04_boxing_120Hz_cm_3DsMax.bvh"
@@ -150,8 +150,8 @@ def test_decode_matches_hand_computed_fk(tiny):
     # Z up: (x, y, z) -> (x, -z, y), cm -> m.
     np.testing.assert_allclose(pos[0], [[0.01, -0.03, 0.02], [0.01, -0.13, 0.02], [0.01, -0.33, 0.02]], atol=1e-12)
     r_head = M_YUP @ _rz(90) @ _rx(90) @ _rx(30)
-    np.testing.assert_allclose(quat_to_matrix(quat[0, 2]), r_head, atol=1e-12)
-    np.testing.assert_allclose(quat_to_matrix(quat[0, 0]), M_YUP @ _rz(90) @ _rx(90), atol=1e-12)
+    np.testing.assert_allclose(qm.to_matrix(quat[0, 2]), r_head, atol=1e-12)
+    np.testing.assert_allclose(qm.to_matrix(quat[0, 0]), M_YUP @ _rz(90) @ _rx(90), atol=1e-12)
     spec = src.body_spec
     assert spec.mapping == mapping and spec.joint_names == ("Hips", "Chest", "Head")
     assert spec.torso_joint == "Chest" and spec.head_joint == "Head"

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.bridge.tracking import TrackingError, encode_tracking, parse_tracking
 from teleopit_teleop.frames import (
     UNITY_TO_ZUP,
@@ -17,7 +18,6 @@ from teleopit_teleop.frames import (
     unity_to_xr_frame,
     zup_quat_wxyz_to_unity_xyzw,
 )
-from teleopit_teleop.rotations import quat_from_axis_angle, quat_rotate, quat_to_matrix
 
 
 def _pose(p, q_xyzw=(0.0, 0.0, 0.0, 1.0)):
@@ -74,10 +74,10 @@ def test_constructed_frame_converts():
     assert frame.timestamp_ns == 1732613222842776064
     np.testing.assert_allclose(frame.head_pos_w, [0.1, 0.3, 1.6])
     # 45 deg about Unity +Y (up) is 45 deg about project +Z (yaw left), w first.
-    expected = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), math.radians(45.0))
+    expected = qm.from_axis_angle(np.array([0.0, 0.0, 1.0]), math.radians(45.0))
     np.testing.assert_allclose(frame.head_quat_w, expected, atol=1e-12)
     # Headset forward (Unity -Z) maps to +Y, then yaw 45 deg left: (-sin45, cos45, 0).
-    fwd = quat_rotate(frame.head_quat_w, np.array([0.0, 1.0, 0.0]))
+    fwd = qm.apply(frame.head_quat_w, np.array([0.0, 1.0, 0.0]))
     np.testing.assert_allclose(fwd, [-math.sqrt(0.5), math.sqrt(0.5), 0.0], atol=1e-12)
     assert frame.body_pos_w.shape == (24, 3) and frame.body_quat_w.shape == (24, 4)
     np.testing.assert_allclose(frame.body_pos_w[4], [0.0, 0.1, 0.94])
@@ -98,8 +98,8 @@ def test_rotation_conjugation_matches_matrix_form():
     q_w, valid = unity_quat_xyzw_to_zup_wxyz(q_xyzw)
     assert valid.all()
     q_u = q_xyzw / np.linalg.norm(q_xyzw, axis=-1, keepdims=True)
-    r_u = quat_to_matrix(q_u[:, [3, 0, 1, 2]])
-    np.testing.assert_allclose(quat_to_matrix(q_w), UNITY_TO_ZUP @ r_u @ UNITY_TO_ZUP.T, atol=1e-12)
+    r_u = qm.to_matrix(q_u[:, [3, 0, 1, 2]])
+    np.testing.assert_allclose(qm.to_matrix(q_w), UNITY_TO_ZUP @ r_u @ UNITY_TO_ZUP.T, atol=1e-12)
     back = zup_quat_wxyz_to_unity_xyzw(q_w)
     np.testing.assert_allclose(np.abs(np.sum(back * q_u, axis=-1)), 1.0, atol=1e-12)
 

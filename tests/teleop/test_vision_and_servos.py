@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from teleopit_teleop.rotations import quat_from_axis_angle, quat_mul
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.servos import MockServoDriver, ServoCalibration
 from teleopit_teleop.vision import (
     ViewCommand,
@@ -26,7 +26,7 @@ RAW = ViewpointConfig(dead_zone_rad=0.0, smoothing_tau_s=0.0, yaw_limits_rad=(-3
 
 def yaw_pitch_quat(yaw, pitch):
     """Head turned ``yaw`` (left, about +Z) then tilted ``pitch`` down (about the left axis -X)."""
-    return quat_mul(quat_from_axis_angle(Z, yaw), quat_from_axis_angle(-X, pitch))
+    return qm.multiply(qm.from_axis_angle(Z, yaw), qm.from_axis_angle(-X, pitch))
 
 
 def test_relative_angles_hand_computed():
@@ -35,8 +35,8 @@ def test_relative_angles_hand_computed():
 
 
 def test_torso_rotation_does_not_move_the_view():
-    torso = quat_from_axis_angle(Z, 1.0)
-    head = quat_mul(torso, yaw_pitch_quat(0.2, -0.1))
+    torso = qm.from_axis_angle(Z, 1.0)
+    head = qm.multiply(torso, yaw_pitch_quat(0.2, -0.1))
     cmd = head_yaw_pitch_in_torso(head, torso, RAW)
     assert cmd.yaw == pytest.approx(0.2) and cmd.pitch == pytest.approx(-0.1)
     still = head_yaw_pitch_in_torso(torso, torso, RAW)
