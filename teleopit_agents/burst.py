@@ -32,6 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from teleopit_envs.motion.clip import save_clip
+from teleopit_envs.motion.dataset import load_split
+from teleopit_envs.robots.g1_model import g1_xml_path
+
 #: Distributions the lent machine lacks (its image: PyTorch, NumPy, SciPy, ...; device/KINDS.md).
 WHEELS = (
     "mujoco",
@@ -51,10 +55,6 @@ PLATFORMS = ("manylinux_2_28_x86_64", "manylinux_2_27_x86_64", "manylinux_2_17_x
 
 def pack_data(out: Path, spec: str | None, split: str) -> dict:
     """The robot XML and the split's clips under ``out/data``; returns counts and sizes."""
-    from teleopit_envs.motion.clip import save_clip
-    from teleopit_envs.motion.dataset import load_split
-    from teleopit_envs.robots.g1_model import g1_xml_path
-
     xml = out / "data" / "menagerie" / "unitree_g1" / "g1_mjlab.xml"
     xml.parent.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(g1_xml_path(), xml)

@@ -11,6 +11,7 @@ paper's std 1.0 the action-rate penalty makes every step's reward negative and P
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
@@ -95,8 +96,6 @@ def preset(name: str) -> TrainCfg:
 
 
 def _parse_value(text: str, current: Any) -> Any:
-    import ast
-
     if isinstance(current, str) or current is None:
         if text.lower() == "none":
             return None

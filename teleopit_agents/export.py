@@ -23,6 +23,7 @@ from teleopit_agents.checkpoint import cfg_from_dict
 from teleopit_agents.models import GaussianActor
 from teleopit_agents.ppo import make_models
 from teleopit_agents.safe_load import load_checkpoint  # weights-only: a checkpoint cannot run code
+from teleopit_envs.extras import MissingExtraError, require
 from teleopit_envs.robots.g1_model import xml_sha256
 from teleopit_envs.tracking.contract import paper_contract
 from teleopit_envs.tracking.observations import POLICY_DIM
@@ -101,10 +102,10 @@ def export(
         written["torch_export"] = path
     if "onnx" in formats:
         try:
-            import onnx  # noqa: F401
-            import onnxscript  # noqa: F401  (torch's ONNX exporter needs it)
-        except ImportError:
-            print("onnx/onnxscript not installed: skipping the ONNX export (pip install -e '.[export]')")
+            require("onnx", "export", "the ONNX export")
+            require("onnxscript", "export", "the ONNX export")  # torch's ONNX exporter needs it
+        except MissingExtraError as exc:
+            print(f"{exc}: skipping the ONNX export")
         else:
             path = out.with_suffix(".onnx")
             torch.onnx.export(

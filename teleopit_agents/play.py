@@ -3,9 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
+import gymnasium as gym
+import imageio
 import numpy as np
+
+import teleopit_envs  # noqa: F401 - registers the Teleopit/* Gymnasium ids (and sets up headless GL first)
+from teleopit_agents.policy import PolicyFileError, TrackingPolicy
+from teleopit_agents.safe_load import UnsafePolicyFileError
+from teleopit_envs.motion.dataset import load_motions
+from teleopit_envs.motion.errors import MotionFileError
+from teleopit_envs.tracking.terminations import CAUSES
 
 
 def rollout(
@@ -17,13 +27,6 @@ def rollout(
     fps_video: int = 25,
 ) -> dict:
     """Run the exported policy in eval mode from the reference state at ``start_s``; returns survival facts."""
-    import gymnasium as gym
-
-    import teleopit_envs  # noqa: F401
-    from teleopit_agents.policy import TrackingPolicy
-    from teleopit_envs.render import ensure_headless_gl
-
-    ensure_headless_gl()
     policy = TrackingPolicy.load(policy_path)
     env_id = "Teleopit/G1Track-v0" if policy.use_history else "Teleopit/G1Track-NoHistory-v0"
     motions = str(clip_path) if clip_path is not None else "builtin"
@@ -41,13 +44,9 @@ def rollout(
             cause = info["termination_cause"]
             break
     if video is not None and frames:
-        import imageio
-
         video.parent.mkdir(parents=True, exist_ok=True)
         imageio.mimwrite(video, frames, fps=fps_video, codec="libx264", macro_block_size=8)
     env.close()
-    from teleopit_envs.tracking.terminations import CAUSES
-
     return {"steps": steps, "seconds": steps / 50.0, "termination": CAUSES.get(int(cause), str(cause)), "clip": motions}
 
 
@@ -59,16 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--video", type=Path, default=None, help="write an MP4 instead of only printing")
     args = parser.parse_args(argv)
-    import sys
-
-    from teleopit_agents.policy import PolicyFileError
-    from teleopit_agents.safe_load import UnsafePolicyFileError
-    from teleopit_envs.motion.errors import MotionFileError
-
     try:
         if args.clip is not None:  # refuse a bad clip before the policy and the env are built
-            from teleopit_envs.motion.dataset import load_motions
-
             load_motions(str(args.clip))
         result = rollout(args.policy, args.clip, args.seconds, args.start, args.video)
     except (MotionFileError, PolicyFileError, UnsafePolicyFileError, OSError) as exc:

@@ -18,6 +18,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from teleopit_agents.safe_load import load_exported_program
+from teleopit_envs.extras import require
+from teleopit_envs.paths import require_data
+from teleopit_envs.robots.g1_model import check_xml_matches_trained
+from teleopit_envs.tracking import twist2
+from teleopit_envs.tracking.contract import contract_from_export_meta
+
 
 class PolicyFileError(ValueError):
     """A policy file that cannot be read (corrupt, truncated, not the format its suffix says); names the file."""
@@ -27,8 +34,6 @@ class TrackingPolicy:
     """``policy(obs (B,167), obs_history (B,10,167)) -> actions (B,29)``, deterministic, numpy in and out."""
 
     def __init__(self, module, meta: dict | None = None, path: str = ""):
-        from teleopit_envs.tracking.contract import contract_from_export_meta
-
         self.module = module
         self.meta = meta or {}
         self.path = path
@@ -54,8 +59,6 @@ class TrackingPolicy:
             except (ValueError, UnicodeDecodeError) as exc:
                 raise PolicyFileError(f"{side} (the metadata of {path}): not JSON ({exc})") from None
         if path.suffix == ".pt2":
-            from teleopit_agents.safe_load import load_exported_program
-
             module = load_exported_program(path).module()  # checked, weights-only: no code from the file
         elif path.suffix == ".onnx":
             return load_policy(path)
@@ -70,8 +73,6 @@ class TrackingPolicy:
         else:
             raise PolicyFileError(f"{path}: unsupported policy format {path.suffix!r} (use .pt or .pt2)")
         if meta.get("g1_xml_sha256"):
-            from teleopit_envs.robots.g1_model import check_xml_matches_trained
-
             try:
                 check_xml_matches_trained(meta["g1_xml_sha256"])
             except FileNotFoundError:
@@ -110,10 +111,7 @@ class OnnxTwist2Policy:
     """
 
     def __init__(self, path: str | Path, contract, threads: int = 1):
-        try:
-            import onnxruntime as ort
-        except ImportError as exc:  # pragma: no cover - installed with the [export] extra
-            raise ImportError("running an ONNX policy needs onnxruntime: pip install -e '.[export]'") from exc
+        ort = require("onnxruntime", "export", "running an ONNX policy")
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = max(1, int(threads))
         opts.inter_op_num_threads = 1
@@ -147,20 +145,15 @@ def load_policy(spec: str | Path, threads: int = 1):
         FileNotFoundError: no such file (or the TWIST2 ONNX is not under the data root).
         ValueError: an ONNX file that is no TWIST2 tracker, or an unknown suffix.
     """
-    from teleopit_envs.tracking import twist2
-
     name = str(spec)
     if name in TWIST2_NAMES:
-        from teleopit_envs.paths import require_data
-
         contract = twist2.contract_g1_mjlab() if TWIST2_NAMES[name] == "g1_mjlab" else twist2.contract_twist2_xml()
         return OnnxTwist2Policy(require_data(twist2.ONNX_FILE), contract, threads)
     path = Path(spec)
     if not path.exists():
         raise FileNotFoundError(f"{path}: no such policy file (built-in names: {', '.join(TWIST2_NAMES)})")
     if path.suffix == ".onnx":
-        import onnxruntime as ort
-
+        ort = require("onnxruntime", "export", "running an ONNX policy")
         try:
             inputs = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).get_inputs()
         except Exception as exc:  # noqa: BLE001 - onnxruntime's own error types (InvalidProtobuf, ...)

@@ -24,19 +24,14 @@ from torchrl.collectors import Collector
 
 from teleopit_agents.config import TrainCfg
 from teleopit_agents.env_factory import make_env
+from teleopit_envs.extras import require
 
-RAY_MISSING = (
-    "--collector ray needs Ray, which is not installed: pip install 'ray>=2.9' "
-    "(the core package is enough; no dashboard or [default] extra is needed)"
-)
+RAY_MISSING = "pip install 'ray>=2.9' (the core package is enough; no dashboard or [default] extra is needed)"
+"""How to install Ray for ``--collector ray`` (the ``ray`` extra pins the same)."""
 
 
 def _require_ray():
-    try:
-        import ray
-    except ImportError as err:
-        raise ImportError(RAY_MISSING) from err
-    return ray
+    return require("ray", "ray", "--collector ray", hint=RAY_MISSING)
 
 
 def worker_env(cfg: TrainCfg, num_envs: int, worker_index: int, threads: int | None = None):
@@ -51,9 +46,7 @@ def worker_env(cfg: TrainCfg, num_envs: int, worker_index: int, threads: int | N
 
 def _assigned_cpus() -> int | None:
     try:
-        import ray
-
-        cpus = ray.get_runtime_context().get_assigned_resources().get("CPU")
+        cpus = require("ray", "ray", "a Ray worker's CPU count").get_runtime_context().get_assigned_resources().get("CPU")
     except (ImportError, RuntimeError, AttributeError):  # not inside a Ray worker
         return None
     return max(1, int(cpus)) if cpus else None

@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import Any
 
 from teleopit_agents.config import TrainCfg
+from teleopit_envs.tracking.config import G1TrackCfg
+from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
 
 LOCKED_FIELDS = ("network", "env_id")
 RESUME_LOG = "resume_log.csv"
@@ -29,9 +31,6 @@ class ResumeRefused(ValueError):
 
 def observation_layout(env_id: str) -> dict[str, int]:
     """The widths the networks read: policy, critic, history frames (0 without a history encoder)."""
-    from teleopit_envs.tracking.config import G1TrackCfg
-    from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
-
     return {"policy": POLICY_DIM, "critic": CRITIC_DIM, "history": 0 if "NoHistory" in env_id else G1TrackCfg().history_length}
 
 
