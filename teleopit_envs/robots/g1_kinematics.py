@@ -16,7 +16,8 @@ its angular velocity, both in the world frame.
 
 Users: the motion library's reference FK (:mod:`teleopit_envs.motion.fk`), the teleop reference processor,
 body retargeting (the G1 as a source skeleton, the foot report on the IK model), the meshcat viewer's
-reference skeleton (on the viewer model), the Unitree link (joints + IMU -> poses and velocities), and
+reference skeleton (on the viewer model), the recorder's Foxglove /tf and /scene (on the teleop G1 with the
+neck), the Unitree link (joints + IMU -> poses and velocities), and
 :func:`body_velocity_w` in the tracking env's measured state and the simulated robot's.
 """
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from teleopit_envs.math import quat as qm
 from teleopit_teleop.recording.topics import EVENTS, ROBOT_STATE, TopicSpec
 
 if TYPE_CHECKING:
@@ -206,45 +207,29 @@ def _quat_xyzw(q_wxyz: np.ndarray) -> dict[str, float]:
     return {"x": round(x, 7), "y": round(y, 7), "z": round(z, 7), "w": round(w, 7)}
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of w, x, y, z quaternions."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])  # fmt: skip
-
-
-def _quat_conj(q: np.ndarray) -> np.ndarray:
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 #: MuJoCo camera frame (looks along -z, +y up) -> optical frame (+z forward, +y down): 180 deg about x.
 _CAM_TO_OPTICAL = np.array([0.0, 1.0, 0.0, 0.0])
 
 
 class G1Kinematics:
-    """Forward kinematics of the teleop G1 (body and neck, no hands) for the published frames.
+    """The published frames' world poses: :class:`teleopit_envs.robots.g1_kinematics.G1Kinematics` on the
+    teleop G1 (body and neck, no hands; :func:`kinematic_model`) plus the neck camera.
 
     Attributes:
         frames: Published frames, parents first: (name, parent name), ``pelvis`` under ``world``.
     """
 
     def __init__(self) -> None:
-        import mujoco
-
         from teleopit_envs.robots import g1_constants as g1
+        from teleopit_envs.robots.g1_kinematics import G1Kinematics as Fk
         from teleopit_envs.robots.g1_teleop import NECK_CAMERA, NECK_JOINTS
 
-        self.model = kinematic_model()
-        self.data = mujoco.MjData(self.model)
-        self._mj = mujoco
-        m = self.model
-        self._body_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in g1.JOINT_NAMES])
+        self.fk = Fk(kinematic_model())
+        m = self.fk.model
         self._neck_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in NECK_JOINTS])
-        self._root_qadr = int(m.jnt_qposadr[m.body(g1.ROOT_BODY).jntadr[0]])
         self._cam = m.camera(NECK_CAMERA).id
         tracked = list(g1.TRACKED_BODIES)
-        self._bodies = np.array([m.body(n).id for n in tracked])
+        self._bodies = self.fk.idx.tracked_body_ids
         parents: list[str] = []
         for bid in self._bodies:
             p = int(m.body_parentid[bid])
@@ -266,22 +251,20 @@ class G1Kinematics:
         q = np.asarray(state["joint_pos"], dtype=np.float64)
         if q.size < self._num_body:
             raise ValueError(f"/robot/state has {q.size} joint positions, fewer than the G1's {self._num_body}")
-        qpos = self.data.qpos
-        qpos[:] = self.model.qpos0
-        qpos[self._root_qadr : self._root_qadr + 3] = state.get("root_pos_w") or (0.0, 0.0, 0.0)
-        qpos[self._root_qadr + 3 : self._root_qadr + 7] = state.get("root_quat_w") or (1.0, 0.0, 0.0, 0.0)
-        qpos[self._body_qadr] = q[: self._num_body]
-        if q.size >= self._num_body + 2:
-            qpos[self._neck_qadr] = q[-2:]
-        self._mj.mj_kinematics(self.model, self.data)
+        m, fk = self.fk.model, self.fk
+        # The neck (absent from a state without it: qpos0), then the root and the 29 body joints.
+        fk.data.qpos[self._neck_qadr] = q[-2:] if q.size >= self._num_body + 2 else m.qpos0[self._neck_qadr]
+        d = fk.set_pose(
+            state.get("root_pos_w") or (0.0, 0.0, 0.0), state.get("root_quat_w") or (1.0, 0.0, 0.0, 0.0), q[: self._num_body]
+        )
         out: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         for (name, _), bid in zip(self.frames, self._bodies):
-            out[name] = (self.data.xpos[bid].copy(), self.data.xquat[bid].copy())
+            out[name] = (d.xpos[bid].copy(), d.xquat[bid].copy())
         # mj_kinematics does not place cameras (mj_camlight does): compose the camera's body pose and its offset.
-        b = int(self.model.cam_bodyid[self._cam])
-        b_pos, b_quat = self.data.xpos[b], self.data.xquat[b]
-        cam_pos = b_pos + _rotate(b_quat, self.model.cam_pos[self._cam])
-        cam_quat = _quat_mul(_quat_mul(b_quat, self.model.cam_quat[self._cam]), _CAM_TO_OPTICAL)
+        b = int(m.cam_bodyid[self._cam])
+        b_pos, b_quat = d.xpos[b], d.xquat[b]
+        cam_pos = b_pos + qm.apply(b_quat, m.cam_pos[self._cam])
+        cam_quat = qm.multiply(qm.multiply(b_quat, m.cam_quat[self._cam]), _CAM_TO_OPTICAL)
         out[CAMERA_FRAME] = (cam_pos, cam_quat)
         return out
 
@@ -319,10 +302,6 @@ def transforms_msg(
             {"timestamp": t, "parent_frame_id": parent, "child_frame_id": name, "translation": _xyz(p), "rotation": _quat_xyzw(q)}
         )
     return {"transforms": out}
-
-
-def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    return _quat_mul(_quat_mul(q, np.array([0.0, *v])), _quat_conj(q))[1:]
 
 
 _IDENTITY_POSE = {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
