@@ -60,11 +60,19 @@ class IkModel:
             q[self.qpos_adr[i]] = np.clip(value, self.joint_lower[i], self.joint_upper[i])
         return q
 
-    def lowest_foot_z(self, data: mujoco.MjData) -> float:
-        """Height of the lowest point of the foot capsules (m), from ``data``'s current kinematics."""
+    def foot_capsule_bottom_z(self, data: mujoco.MjData) -> np.ndarray:
+        """(14,) height (m) of each foot capsule's lowest point, from ``data``'s current kinematics.
+
+        A capsule of half length ``h`` and radius ``r`` whose axis has world z-component ``a_z`` reaches
+        down to ``z_centre - |a_z| h - r``.
+        """
         g = self.foot_geom_ids
         axis_z = np.abs(data.geom_xmat[g, 8])
-        return float(np.min(data.geom_xpos[g, 2] - axis_z * self.foot_geom_halflen - self.foot_geom_radius))
+        return data.geom_xpos[g, 2] - axis_z * self.foot_geom_halflen - self.foot_geom_radius
+
+    def lowest_foot_z(self, data: mujoco.MjData) -> float:
+        """Height of the lowest point of the foot capsules (m): the minimum of :meth:`foot_capsule_bottom_z`."""
+        return float(np.min(self.foot_capsule_bottom_z(data)))
 
 
 def build_ik_model(mapping: SkeletonMapping) -> IkModel:

@@ -60,9 +60,8 @@ def foot_kinematics(clip: MotionClip, ik: IkModel) -> tuple[np.ndarray, np.ndarr
     left = np.array([n.startswith("left") for n in names])
     low = np.empty((clip.num_frames, 2))
     sites = np.empty((clip.num_frames, 2, 3))
-    g = ik.foot_geom_ids
     for k, data in enumerate(kin.frames(clip.root_pos, clip.root_quat_wxyz, clip.joint_pos)):
-        z = data.geom_xpos[g, 2] - np.abs(data.geom_xmat[g, 8]) * ik.foot_geom_halflen - ik.foot_geom_radius
+        z = ik.foot_capsule_bottom_z(data)
         low[k] = z[left].min(), z[~left].min()
         sites[k] = data.site_xpos[ik.foot_site_ids]
     return low, sites

@@ -86,3 +86,24 @@ def res_ik(res):
     from teleopit_envs.body.ik_model import build_ik_model
 
     return build_ik_model(load_mapping("xsens"))
+
+
+def test_foot_capsule_bottom_is_the_lower_end_cap():
+    """The one foot-height formula (retargeter ground and report): lower capsule end minus the radius."""
+    import mujoco
+
+    from teleopit_envs.body.ik_model import build_ik_model
+
+    ik = build_ik_model(load_mapping("xsens"))
+    data = mujoco.MjData(ik.model)
+    rng = np.random.default_rng(4)
+    data.qpos[:] = ik.rest_qpos()
+    data.qpos[3:7] = qm.normalize(rng.normal(size=4))
+    data.qpos[7:] = rng.uniform(-0.5, 0.5, ik.model.nq - 7)
+    mujoco.mj_kinematics(ik.model, data)
+    g = ik.foot_geom_ids
+    axis = data.geom_xmat[g].reshape(-1, 3, 3)[:, :, 2]  # capsule axis: the geom frame's z
+    ends_z = np.stack([data.geom_xpos[g] + s * axis * ik.foot_geom_halflen[:, None] for s in (-1.0, 1.0)])[..., 2]
+    expected = ends_z.min(axis=0) - ik.foot_geom_radius
+    np.testing.assert_allclose(ik.foot_capsule_bottom_z(data), expected, atol=1e-12)
+    assert ik.lowest_foot_z(data) == pytest.approx(expected.min(), abs=1e-12)
