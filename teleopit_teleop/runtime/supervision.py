@@ -38,7 +38,7 @@ def keyboard_worker(modes: ModeMachine, stop_requested) -> Worker:
         elif line in KEYS:
             modes.request(KEYS[line], "keyboard")
 
-    return Worker("keyboard", tick, None, critical=False)
+    return Worker("keyboard", tick, None, critical=False, heartbeat=False)  # readline() waits for the Enter key
 
 
 def supervise(supervisor: Supervisor, over: Callable[[], bool], on_tick: Callable[[], None] | None = None,

@@ -129,11 +129,14 @@ class Worker:
         rate_hz: Fixed rate, or ``None`` (the tick paces itself, e.g. blocks on its input).
         critical: A failure stops the runtime (else the supervisor restarts it).
         setup: Called on the worker thread before the first tick of every (re)start.
+        heartbeat: Its ticks are a heartbeat the supervisor checks (``False``: a tick may block on
+            something else than the runtime, e.g. the keyboard worker on a half-typed stdin line).
     """
 
     def __init__(self, name: str, tick: Callable[[], None], rate_hz: float | None, critical: bool,
-                 setup: Callable[[], None] | None = None) -> None:  # fmt: skip
+                 setup: Callable[[], None] | None = None, heartbeat: bool = True) -> None:  # fmt: skip
         self.name = name
+        self.heartbeat = heartbeat
         self._tick = tick
         self.rate_hz = rate_hz
         self.critical = critical
@@ -162,9 +165,9 @@ class Worker:
         return STALL_PERIODS * max(period, HEARTBEAT_PERIOD_S)
 
     def silence_s(self, now: float) -> float | None:
-        """Seconds since the last tick started (``None``: not running, or still in its setup)."""
+        """Seconds since the last tick started (``None``: not running, still in its setup, or no heartbeat)."""
         beat = self.beat_t
-        return None if beat is None or not self.alive else now - beat
+        return None if beat is None or not self.heartbeat or not self.alive else now - beat
 
     def start(self) -> None:
         self.error = None

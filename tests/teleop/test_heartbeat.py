@@ -87,6 +87,35 @@ def test_stalled_worker_thread_is_reported_and_treated_as_dead(critical):
         sup.stop()
 
 
+def test_rates_are_what_was_delivered_over_the_run():
+    from teleopit_teleop.runtime.workers import LoopStats
+
+    st = LoopStats()
+    for k in range(101):  # 100 Hz for 1 s, then nothing (a stalled loop) until the run ends at 4 s
+        st.tick(10.0 + 0.01 * k)
+        if k % 2:
+            st.output(0.001)  # every other tick delivers
+    assert st.summary(100.0)["rate_hz"] == pytest.approx(100.0)  # up to the last tick: looks healthy
+    s = st.summary(100.0, t_end=14.0)
+    assert s["rate_hz"] == pytest.approx(100 / 4.0) and s["output_hz"] == pytest.approx(50 / 4.0)
+
+
+def test_a_worker_without_heartbeat_is_never_stalled():
+    events = EventLog()
+    sup = Supervisor(events)
+    release = threading.Event()
+    w = sup.add(Worker("keyboard", lambda: release.wait(60.0), None, critical=False, heartbeat=False))
+    sup.start()
+    try:
+        assert _wait(lambda: w.beat_t is not None, 10.0)
+        w.beat_t -= 10 * w.stall_s  # as if it had blocked that long
+        sup.poll()
+        assert w.silence_s(time.monotonic()) is None and events.kinds() == [] and w.alive
+    finally:
+        release.set()
+        sup.stop()
+
+
 class ZeroPolicy:
     use_history = True
 
