@@ -5,8 +5,9 @@ effort-limited, from :mod:`teleopit_envs.robots.g1_constants`) stepped at ``phys
 physics step per 200 Hz period). The Kp scale multiplies ``gainprm[0]`` and ``biasprm[1]`` of the body
 actuators (damping ``biasprm[2]`` is kept), so ``kp_scale = 0`` is the damping mode. Measured state
 uses the tracking env's formulas (:meth:`teleopit_envs.tracking.core.TrackingCore.robot_state`): body
-velocities from ``cvel`` moved to the body origin (:func:`teleopit_envs.robots.g1_kinematics.tracked_body_state_w`), the pelvis gyro ``imu_ang_vel`` and velocimeter
-``imu_lin_vel``. Pacing to real time is the caller's job (the runtime's robot-link loop).
+velocities from ``cvel`` moved to the body origin (:func:`teleopit_envs.robots.g1_kinematics.tracked_body_state_w`),
+the pelvis gyro ``imu_ang_vel`` and velocimeter ``imu_lin_vel``, all at the state after the step, as the env
+reads them (:meth:`SimRobot.step` ends with ``mj_step1``). Pacing to real time is the caller's job (the runtime's robot-link loop).
 
 With a policy contract's ``torque_pd`` actuation (TWIST2) the body actuators are motors instead
 (:func:`teleopit_envs.tracking.actuation.apply_actuation`, the contract's armature) and each
@@ -121,25 +122,35 @@ class SimRobot(RobotLink):
         self._set_kp(0.0)
 
     def step(self) -> None:
+        """One link period of physics, then the position and velocity stages and their sensors at the new state.
+
+        ``mj_step`` leaves ``xpos``/``xquat``/``cvel``/``sensordata`` describing the state *before* its
+        integration; ``mj_step1`` recomputes them for the ``qpos``/``qvel`` it produced (what the tracking env's
+        ``batch.step(..., stage=mjSTAGE_VEL)`` does), so :meth:`read` and a renderer see one instant. The
+        trajectory is unchanged: the next ``mj_step`` recomputes every stage from ``qpos``/``qvel``.
+        """
+        m, d = self.model, self.data
         with self.lock:
             if not self.torque_pd:
-                mujoco.mj_step(self.model, self.data)
-                return
-            from teleopit_envs.tracking.actuation import pd_torque
-
-            m, d, idx = self.model, self.data, self.idx
-            for _ in range(self.substeps):
-                d.ctrl[self._body_act] = pd_torque(
-                    self.target_q,
-                    d.qpos[idx.qpos_adr],
-                    d.qvel[idx.dof_adr],
-                    self._kp * self.kp_scale,
-                    self._kd,
-                    self._torque_limit,
-                )
                 mujoco.mj_step(m, d)
+            else:
+                from teleopit_envs.tracking.actuation import pd_torque
+
+                idx = self.idx
+                for _ in range(self.substeps):
+                    d.ctrl[self._body_act] = pd_torque(
+                        self.target_q,
+                        d.qpos[idx.qpos_adr],
+                        d.qvel[idx.dof_adr],
+                        self._kp * self.kp_scale,
+                        self._kd,
+                        self._torque_limit,
+                    )
+                    mujoco.mj_step(m, d)
+            mujoco.mj_step1(m, d)
 
     def read(self) -> RobotMeasurement:
+        """The measured state at ``data.time``: joints, root, tracked bodies and IMU all of the same ``qpos``/``qvel``."""
         d = self.data
         with self.lock:
             xpos, xquat, lin, ang = tracked_body_state_w(d, self.idx)

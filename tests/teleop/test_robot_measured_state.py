@@ -42,8 +42,7 @@ def test_sim_robot_read_equals_mujoco_and_finite_differences(data_root):
     for _ in range(20):
         robot.step()
     d = robot.data
-    mujoco.mj_forward(robot.model, d)  # after mj_step, xpos/cvel are of the previous qpos: make them this one's
-    m = robot.read()
+    m = robot.read()  # no mj_forward here: SimRobot.step leaves the poses and cvel of the qpos it produced
     pos, quat = _tracked_poses(robot.model, d.qpos)
     np.testing.assert_allclose(m.body_pos_w, pos, atol=1e-12)
     np.testing.assert_allclose(m.body_quat_w, quat, atol=1e-12)
@@ -51,6 +50,56 @@ def test_sim_robot_read_equals_mujoco_and_finite_differences(data_root):
     assert np.abs(m.body_lin_vel_w).max() > 0.1  # moving
     np.testing.assert_allclose(m.body_lin_vel_w, lin, atol=1e-6)
     np.testing.assert_allclose(m.body_ang_vel_w, ang, atol=1e-6)
+
+
+def test_sim_robot_steps_and_reads_as_the_tracking_env(data_root):
+    """SimRobot and a batch stepped as TrackingCore steps it (``stage=mjSTAGE_VEL``), from one state with one
+    command: the same trajectory, and ``read()`` is, bit for bit, what ``TrackingCore.robot_state`` reads from
+    the batch (joints, tracked-body poses and velocities, gyro and velocimeter of the same qpos/qvel)."""
+    from types import SimpleNamespace
+
+    import mujoco.batch
+
+    from teleopit_envs.tracking.core import TrackingCore
+    from teleopit_teleop.robot.base import JointCommand
+    from teleopit_teleop.robot.sim import SimRobot
+
+    robot = SimRobot()
+    model, d = robot.model, robot.data
+    rng = np.random.default_rng(2)
+    d.qvel[:] = rng.normal(scale=0.5, size=model.nv)
+    mujoco.mj_forward(model, d)
+    target = g1.default_joint_pos() + rng.uniform(-0.3, 0.3, 29)
+    robot.send(JointCommand(body_q=target, hand_q=np.zeros(0), neck_q=np.zeros(2), kp_scale=1.0))  # Kp set: then copy
+    batch = mujoco.batch.Batch(model, nsim=1, nthread=1, persistent=True)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    row = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, d, row, spec)
+    batch.state[0] = row
+    batch.forward()
+    bound = {f: batch.bind(f) for f in ("qpos", "qvel", "xpos", "xquat", "cvel", "subtree_com", "sensordata")}
+    env = SimpleNamespace(
+        **bound,
+        last_action=np.zeros((1, 29)),
+        default_q=g1.default_joint_pos()[None],
+        _bodies=robot.idx.tracked_body_ids,
+        _root_body=robot.idx.root_body_id,
+        _qadr=robot.idx.qpos_adr,
+        _dadr=robot.idx.dof_adr,
+        _gyro=robot._gyro,
+        _velocimeter=robot._velo,
+    )
+    for _ in range(10):
+        robot.step()
+        batch.step(nstep=1, stage=mujoco.mjtStage.mjSTAGE_VEL)
+        np.testing.assert_array_equal(d.qpos, bound["qpos"][0])
+        np.testing.assert_array_equal(d.qvel, bound["qvel"][0])
+        want = TrackingCore.robot_state(env)
+        got = robot.read().robot_state(env.last_action[0], env.default_q[0])
+        for name in ("joint_pos", "joint_vel", "body_pos_w", "body_quat_w", "body_lin_vel_w", "body_ang_vel_w",
+                     "base_lin_vel_b", "base_ang_vel_b", "pelvis_quat_w"):  # fmt: skip
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+    assert np.abs(got.body_lin_vel_w).max() > 0.1  # moving
 
 
 @pytest.mark.usefixtures("data_root")
