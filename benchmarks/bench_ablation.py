@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks import bench_tracking as bt
+from benchmarks.machine import machine_record, snapshot
 
 DEFAULT_DIR = Path("assets/policies/ablations")
 VARIANTS = {"full": "full", "no_history": "w/o history", "no_rewind": "w/o rewind"}
@@ -191,8 +192,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from benchmarks.machine import machine_record, snapshot
-
     args = build_parser().parse_args(argv)
     policies = find_policies(args.dir)
     if not policies:

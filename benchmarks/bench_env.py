@@ -15,7 +15,12 @@ import json
 import sys
 import time
 
+import gymnasium as gym
 import numpy as np
+
+import teleopit_envs  # noqa: F401
+from benchmarks.machine import machine_record, snapshot
+from teleopit_envs.tracking.factory import make_g1track_vector
 
 
 def _log(msg: str) -> None:
@@ -23,8 +28,6 @@ def _log(msg: str) -> None:
 
 
 def _make_vector(n: int, threads: int, motions: str):
-    from teleopit_envs.tracking.factory import make_g1track_vector
-
     return make_g1track_vector(n, history=True, rewind=True, motions=motions, nthread=threads)
 
 
@@ -74,10 +77,6 @@ def replay_physics(env, rec: dict, threads: int, qpos0: np.ndarray, qvel0: np.nd
 
 
 def run_single(steps: int, motions: str) -> float:
-    import gymnasium as gym
-
-    import teleopit_envs  # noqa: F401
-
     env = gym.make("Teleopit/G1Track-v0", motions=motions)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
@@ -97,7 +96,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--env-steps", type=int, default=20000, help="env-steps per measurement (split over N)")
     parser.add_argument("--motions", default="builtin", help="clips: 'builtin' (default, no data needed) or a path")
     args = parser.parse_args(argv)
-    from benchmarks.machine import machine_record, snapshot
 
     start = snapshot()
     results: dict = {"single_env_steps_per_s": None, "batched": {}, "ceiling": {}}

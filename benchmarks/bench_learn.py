@@ -34,6 +34,11 @@ from pathlib import Path
 
 from benchmarks import machine
 from benchmarks.bench_ppo import OthersMonitor
+from benchmarks.bench_tracking import BenchCfg, Subset, run_benchmark
+from teleopit_agents import ppo
+from teleopit_agents.config import apply_overrides, preset
+from teleopit_agents.export import export
+from teleopit_envs.motion.dataset import DEFAULT_SPEC
 
 
 def curve(progress_csv: Path) -> list[dict]:
@@ -48,7 +53,6 @@ def curve(progress_csv: Path) -> list[dict]:
 
 def evaluate_val(policy_path: Path, spec: str, split: str, stride_s: float, max_windows: int | None) -> dict:
     """The tracking benchmark's summary of ``policy_path`` on ``split`` of ``spec`` (no baselines)."""
-    from benchmarks.bench_tracking import BenchCfg, Subset, run_benchmark
 
     cfg = BenchCfg(stride_s=stride_s, max_windows=max_windows, progress=False)
     table, _ = run_benchmark([str(policy_path)], [Subset(split, spec)], cfg, baselines=())
@@ -70,9 +74,6 @@ def run(
     """Train under one budget (``minutes`` of wall time, or ``env_steps`` done in this run), then evaluate."""
     if (minutes is None) == (env_steps is None):
         raise ValueError(f"give exactly one budget: minutes={minutes!r}, env_steps={env_steps!r}")
-    from teleopit_agents import ppo
-    from teleopit_agents.config import apply_overrides, preset
-    from teleopit_agents.export import export
 
     ck = ppo.load_checkpoint(resume) if resume is not None else None
     base = ppo.cfg_from_dict(ck["cfg"]) if ck is not None else preset(config)
@@ -125,8 +126,6 @@ def run(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from teleopit_envs.motion.dataset import DEFAULT_SPEC
-
     p = argparse.ArgumentParser(
         prog="teleopit bench learn",
         description=__doc__.splitlines()[0],

@@ -30,6 +30,11 @@ from typing import Self
 
 import numpy as np
 
+from benchmarks.machine import _others_cpu_cores, machine_record, snapshot
+from teleopit_agents.config import apply_overrides, preset
+from teleopit_agents.ppo import make_vector_env, train
+from teleopit_agents.sb3_baseline import train_sb3
+
 
 def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
@@ -44,8 +49,6 @@ class OthersMonitor:
         self._thread = threading.Thread(target=self._run, daemon=True)
 
     def _run(self) -> None:
-        from benchmarks.machine import _others_cpu_cores
-
         while not self._stop.is_set():
             v = _others_cpu_cores(1.0)
             if v is None:
@@ -67,8 +70,6 @@ class OthersMonitor:
 
 
 def bench_cfg(num_envs: int, threads: int, motions: str | None, log_dir: str):
-    from teleopit_agents.config import preset
-
     return dataclasses.replace(
         preset("cpu"),
         num_envs=num_envs,
@@ -83,7 +84,6 @@ def bench_cfg(num_envs: int, threads: int, motions: str | None, log_dir: str):
 
 def run_torchrl(cfg, iterations: int) -> dict:
     """The recipe for ``iterations`` iterations; rates over all but the first (warm-up) iteration."""
-    from teleopit_agents.ppo import train
 
     t0 = time.perf_counter()
     train(cfg, max_iterations=iterations, progress=False)
@@ -106,8 +106,6 @@ def run_torchrl(cfg, iterations: int) -> dict:
 
 
 def run_sb3(cfg, iterations: int) -> dict:
-    from teleopit_agents.sb3_baseline import train_sb3
-
     t0 = time.perf_counter()
     row = train_sb3(cfg, max_iterations=iterations)
     wall = time.perf_counter() - t0
@@ -124,7 +122,6 @@ def run_sb3(cfg, iterations: int) -> dict:
 
 def run_sim(cfg, steps: int) -> float:
     """Env-steps/s of the batched simulator alone (history + rewind, masked resets), same N and threads."""
-    from teleopit_agents.ppo import make_vector_env
 
     env = make_vector_env(cfg)
     n = cfg.num_envs
@@ -171,9 +168,6 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--variant {v!r}: expected LABEL=field=value[,field=value]")
         variants[label] = rest.split(",")
     import torch
-
-    from benchmarks.machine import machine_record, snapshot
-    from teleopit_agents.config import apply_overrides, preset
 
     num_envs = args.num_envs or preset("cpu").num_envs
     start = snapshot()

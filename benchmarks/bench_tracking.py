@@ -43,9 +43,23 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import imageio.v2 as imageio
 import numpy as np
+from tqdm import tqdm
 
+from benchmarks.machine import machine_record, snapshot
+from teleopit_agents.policy import load_policy
+from teleopit_envs import paths
+from teleopit_envs.motion.dataset import load_motions, windows
+from teleopit_envs.paths import data_root
+from teleopit_envs.render import SceneRenderer
+from teleopit_envs.robots.g1_model import build_kinematic_model
 from teleopit_envs.tracking import metrics as mt
+from teleopit_envs.tracking.config import TerminationCfg
+from teleopit_envs.tracking.contract import cfg_from_contract, check_setup, paper_contract
+from teleopit_envs.tracking.factory import make_g1track_vector
+from teleopit_envs.tracking.terminations import CAUSES, termination_cause
+from teleopit_envs.tracking.twist2 import Twist2Observation
 
 BASELINES = ("pd_replay", "zero_action")
 ORIENTATION_MODES = ("tilt", "geodesic", "gravity_z")
@@ -119,8 +133,6 @@ class Twist2Controller:
     """
 
     def __init__(self, policy):
-        from teleopit_envs.tracking.twist2 import Twist2Observation
-
         self.policy = policy
         self.contract = policy.contract
         self._make = lambda n: Twist2Observation(n, self.contract.actuation.default_joint_pos, self.contract.history_length)
@@ -144,7 +156,6 @@ def policy_controller(path: str | Path) -> Controller:
 
 def load_controller(spec: str | Path):
     """(controller, contract) of a policy file or built-in name (``twist2``, ``twist2-xml``)."""
-    from teleopit_agents.policy import load_policy
 
     policy = load_policy(spec)
     contract = policy.contract
@@ -177,8 +188,6 @@ def load_subset_clips(subset: Subset) -> list:
         ValueError: a spec subset without the shared data (the motion library would silently fall back to the
             built-in synthetic clips, which must never be reported under a spec subset's name).
     """
-    from teleopit_envs import paths
-    from teleopit_envs.motion.dataset import load_motions
 
     if str(subset.motions).endswith(".toml"):
         if not Path(subset.motions).exists():
@@ -192,8 +201,6 @@ def load_subset_clips(subset: Subset) -> list:
 
 
 def subset_windows(clips: list, cfg: BenchCfg) -> list:
-    from teleopit_envs.motion.dataset import windows
-
     wins = windows(clips, cfg.horizon_s, cfg.stride_s)
     return wins[: cfg.max_windows] if cfg.max_windows else wins
 
@@ -205,7 +212,6 @@ def env_cfg(cfg: BenchCfg, contract=None):
         ContractMismatchError: the contract's control rate is not the benchmark's 50 Hz, or its robot model's
             XML hash is not the one here.
     """
-    from teleopit_envs.tracking.contract import cfg_from_contract, check_setup, paper_contract
 
     contract = contract or paper_contract()
     check_setup(contract, "teleopit bench tracking (windows judged at 50 Hz)", control_dt=BENCH_CONTROL_DT)
@@ -222,15 +228,12 @@ def env_cfg(cfg: BenchCfg, contract=None):
 def make_env(clips: list, num_envs: int, cfg: BenchCfg, contract=None):
     """Vector env in eval mode with history, no rewind, orientation termination off (judged per reading),
     built from ``contract`` (default: the paper's)."""
-    from teleopit_envs.tracking.factory import make_g1track_vector
 
     return make_g1track_vector(num_envs, history=True, rewind=False, motions=clips, cfg=env_cfg(cfg, contract))
 
 
 # ----------------------------------------------------------------------------- rollout
 def _judges(core) -> dict[str, object]:
-    from teleopit_envs.tracking.config import TerminationCfg
-
     base = TerminationCfg()
     return {m: dataclasses.replace(base, orientation_mode=m) for m in ORIENTATION_MODES}
 
@@ -244,7 +247,6 @@ def rollout(
         survived per reading (N,), the default reading's first cause code (N,), per-window metric means (N,)
         over the steps survived under the default reading (NaN where none).
     """
-    from teleopit_envs.tracking.terminations import termination_cause
 
     core = env.unwrapped.core
     n, steps = len(wins), cfg.horizon_steps
@@ -290,7 +292,6 @@ def rollout(
 def _progress(n: int, steps: int, label: str, enabled: bool):
     if not enabled:
         return None
-    from tqdm import tqdm
 
     return tqdm(
         total=n * steps,
@@ -306,7 +307,6 @@ def evaluate(
     name: str, controller: Controller, env, wins: list, subset: str, clip_names: list[str], cfg: BenchCfg
 ) -> list[WindowResult]:
     """One policy on one subset's windows: a :class:`WindowResult` per window."""
-    from teleopit_envs.tracking.terminations import CAUSES
 
     frames: list | None = [] if cfg.video_dir else None
     survived, cause, means = rollout(env, wins, controller, cfg, f"{subset}/{name}", frames)
@@ -333,8 +333,6 @@ def evaluate(
 # ----------------------------------------------------------------------------- video
 def _render_frames(env, cfg: BenchCfg) -> list[np.ndarray]:
     """Images of the first ``cfg.video_windows`` windows (robot beside a translucent reference)."""
-    from teleopit_envs.render import SceneRenderer
-    from teleopit_envs.robots.g1_model import build_kinematic_model
 
     core = env.unwrapped.core
     if getattr(env, "_bench_renderer", None) is None:
@@ -351,8 +349,6 @@ def _render_frames(env, cfg: BenchCfg) -> list[np.ndarray]:
 
 
 def _write_videos(frames: list, cfg: BenchCfg, name: str, subset: str, wins: list, clip_names: list[str]) -> None:
-    import imageio.v2 as imageio
-
     out = Path(cfg.video_dir)
     out.mkdir(parents=True, exist_ok=True)
     for i in range(len(frames[0])):
@@ -444,7 +440,6 @@ def _sr_cell(e: dict) -> str:
 
 def load_published() -> dict | None:
     """The paper's tracker comparison (``tracker_comparison`` of ``paper_tables.json`` under the data root), or None."""
-    from teleopit_envs.paths import data_root
 
     root = data_root()
     path = None if root is None else root / PAPER_TABLES
@@ -820,8 +815,6 @@ def cfg_from_args(args: argparse.Namespace) -> BenchCfg:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from benchmarks.machine import machine_record, snapshot
-
     args = build_parser().parse_args(argv)
     if args.combine is not None:
         try:
