@@ -11,10 +11,10 @@ paper's std 1.0 the action-rate penalty makes every step's reward negative and P
 
 from __future__ import annotations
 
-import ast
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
+
+from teleopit_envs.overrides import apply_text_overrides
 
 
 @dataclass(frozen=True)
@@ -95,31 +95,12 @@ def preset(name: str) -> TrainCfg:
     raise ValueError(f"unknown preset {name!r}; presets: cpu, paper")
 
 
-def _parse_value(text: str, current: Any) -> Any:
-    if isinstance(current, str) or current is None:
-        if text.lower() == "none":
-            return None
-        try:
-            return ast.literal_eval(text) if current is None else text
-        except (ValueError, SyntaxError):
-            return text
-    return type(current)(ast.literal_eval(text)) if not isinstance(current, tuple) else tuple(ast.literal_eval(text))
-
-
 def apply_overrides(cfg: Any, pairs: list[str]) -> Any:
-    """Apply ``a.b=value`` overrides; an unknown field raises naming the valid ones."""
-    for pair in pairs:
-        if "=" not in pair:
-            raise ValueError(f"override {pair!r} must look like field=value (e.g. ppo.lr=3e-4)")
-        key, text = pair.split("=", 1)
-        cfg = _set(cfg, key.split("."), text)
-    return cfg
+    """Apply ``a.b=value`` overrides (``teleopit train ppo.lr=3e-4``) in turn; an unknown field raises naming the valid ones.
 
-
-def _set(cfg: Any, path: list[str], text: str) -> Any:
-    names = {f.name for f in dataclasses.fields(cfg)}
-    if path[0] not in names:
-        raise ValueError(f"{type(cfg).__name__} has no field {path[0]!r}; fields: {', '.join(sorted(names))}")
-    current = getattr(cfg, path[0])
-    value = _set(current, path[1:], text) if len(path) > 1 else _parse_value(text, current)
-    return dataclasses.replace(cfg, **{path[0]: value})
+    The grammar is :mod:`teleopit_envs.overrides` (:func:`~teleopit_envs.overrides.apply_text_overrides`), the
+    tracking env's too: ``a__b`` is ``a.b``, and an unknown field or a pair without ``=`` raises its
+    ``OverrideError`` (a ValueError). ``env_overrides`` holds typed ``(key, value)`` pairs for the env
+    (``(('rewards__clip_min', 0.0),)``), passed to ``gym.make`` as keywords.
+    """
+    return apply_text_overrides(cfg, pairs)

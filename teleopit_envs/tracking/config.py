@@ -9,6 +9,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from teleopit_envs.overrides import apply_overrides
 from teleopit_envs.tracking.adaptive import AdaptiveCfg
 
 OrientationTermination = Literal["tilt", "geodesic", "gravity_z"]
@@ -150,24 +151,8 @@ class G1TrackCfg:
         return int(round(self.episode_length_s / self.control_dt))
 
     def replace(self, **overrides: Any) -> G1TrackCfg:
-        """A copy with fields replaced; nested fields as ``"rewards.survival"`` or ``rewards__survival``."""
+        """A copy with fields replaced; nested fields as ``"rewards.survival"`` or ``rewards__survival``.
+
+        The grammar is :mod:`teleopit_envs.overrides` (an unknown field raises its ``OverrideError``, a TypeError).
+        """
         return apply_overrides(self, overrides)
-
-
-def apply_overrides(cfg: Any, overrides: dict[str, Any]) -> Any:
-    """Replace (possibly nested) dataclass fields; an unknown name raises naming the valid ones."""
-    top: dict[str, Any] = {}
-    nested: dict[str, dict[str, Any]] = {}
-    for key, value in overrides.items():
-        key = key.replace("__", ".")
-        head, _, rest = key.partition(".")
-        names = {f.name for f in dataclasses.fields(cfg)}
-        if head not in names:
-            raise TypeError(f"{type(cfg).__name__} has no field {head!r}; fields: {', '.join(sorted(names))}")
-        if rest:
-            nested.setdefault(head, {})[rest] = value
-        else:
-            top[head] = value
-    for head, sub in nested.items():
-        top[head] = apply_overrides(top.get(head, getattr(cfg, head)), sub)
-    return dataclasses.replace(cfg, **top)
