@@ -8,7 +8,13 @@ import sys
 
 import numpy as np
 
+from teleopit_envs.body.bench import run_benchmark
+from teleopit_envs.body.bvh import load_bvh
 from teleopit_envs.body.errors import BodyInputError
+from teleopit_envs.body.mapping import load_mapping
+from teleopit_envs.body.offline import retarget_motion
+from teleopit_envs.body.retargeter import RetargetConfig
+from teleopit_envs.motion.clip import save_clip
 
 
 def _retarget_parser() -> argparse.ArgumentParser:
@@ -27,11 +33,6 @@ def _retarget_parser() -> argparse.ArgumentParser:
 def retarget_main(argv: list[str] | None = None) -> int:
     """``teleopit retarget-body INPUT.bvh --out clip.npz [--fps 50]``; returns the exit code."""
     args = _retarget_parser().parse_args(argv)
-    from teleopit_envs.body.bvh import load_bvh
-    from teleopit_envs.body.mapping import load_mapping
-    from teleopit_envs.body.offline import retarget_motion
-    from teleopit_envs.body.retargeter import RetargetConfig
-    from teleopit_envs.motion.clip import save_clip
 
     try:
         if args.fps <= 0:
@@ -72,7 +73,6 @@ def bench_main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, default=None, help="retarget only the first N frames (default: all)")
     p.add_argument("--input", default=None, help="BVH file (default: the shared Xsens take)")
     args = p.parse_args(argv)
-    from teleopit_envs.body.bench import run_benchmark
 
     try:
         budgets = tuple(int(b) for b in args.budgets.split(","))

@@ -15,6 +15,7 @@ import numpy as np
 from teleopit_envs.body.errors import BodyInputError
 from teleopit_envs.body.mapping import SkeletonMapping
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_model import G1Indices, load_g1_spec
 
 HEAD_SITE_BODY = "torso_link"
 HEAD_SITE_POS = (0.0, 0.0, 0.45)
@@ -81,7 +82,6 @@ def build_ik_model(mapping: SkeletonMapping) -> IkModel:
     Raises:
         BodyInputError: a task names a body the G1 does not have.
     """
-    from teleopit_envs.robots.g1_model import G1Indices, load_g1_spec
 
     spec = load_g1_spec()
     bodies = {b.name for b in spec.bodies}

@@ -19,6 +19,7 @@ from teleopit_envs.body.report import BodyReport, clip_report
 from teleopit_envs.body.retargeter import BodyRetargeter, RetargetConfig, RetargetStats
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.motion.resample import resample
+from teleopit_envs.paths import require_data
 from teleopit_envs.robots.g1_constants import JOINT_NAMES
 
 
@@ -83,6 +84,5 @@ def retarget_motion(
 
 def default_bvh_path() -> Path:
     """The shared Xsens take used by tests and the benchmark."""
-    from teleopit_envs.paths import require_data
 
     return require_data("motions/human_bvh/251021_04_boxing_120Hz_cm_3DsMax.bvh")

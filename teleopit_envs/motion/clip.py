@@ -7,6 +7,7 @@ Z up), ``root_quat_wxyz (T,4)``, ``joint_pos (T,29)`` (rad, model order), ``join
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -101,7 +102,6 @@ class MotionClip:
 
     def content_hash(self) -> str:
         """SHA-256 of the clip's numbers (for caches)."""
-        import hashlib
 
         h = hashlib.sha256()
         h.update(np.float64(self.fps).tobytes())

@@ -17,6 +17,7 @@ import numpy as np
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.motion.errors import MotionFileError
 from teleopit_envs.motion.loaders import find_motion_files, load_motion
+from teleopit_envs.motion.synthetic import builtin_clips
 from teleopit_envs.paths import ASSETS_DIR, data_root
 
 DEFAULT_SPEC = ASSETS_DIR / "datasets" / "default.toml"
@@ -150,7 +151,6 @@ def cut(clip: MotionClip, start_frac: float, end_frac: float) -> MotionClip:
 
 def load_split(split: str = "train", spec: DatasetSpec | str | Path | None = None, root: Path | None = None) -> list[MotionClip]:
     """Clips of ``split``; with no data root (or ``split="builtin"``) the built-in synthetic set."""
-    from teleopit_envs.motion.synthetic import builtin_clips
 
     root = root if root is not None else data_root()
     if split == BUILTIN or (root is None and spec is None):

@@ -13,15 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from teleopit_envs.motion.errors import MotionFileError
+from teleopit_envs.motion.fk import foot_heights
+from teleopit_envs.motion.loaders import find_motion_files, load_motion
+from teleopit_envs.robots.g1_limits import joint_limits
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="teleopit data inspect", description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="+", type=Path, help="motion files or folders")
     args = parser.parse_args(argv)
-    from teleopit_envs.motion.fk import foot_heights
-    from teleopit_envs.motion.loaders import find_motion_files, load_motion
-    from teleopit_envs.robots.g1_limits import joint_limits
 
     refused = 0
     for root in args.paths:

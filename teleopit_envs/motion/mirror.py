@@ -10,6 +10,7 @@ mirror of the original's, up to the G1 model's own small asymmetries (``docs/mir
 from __future__ import annotations
 
 from teleopit_envs.motion.clip import MotionClip
+from teleopit_envs.tracking import mirror as mm
 
 _NOTE = "left-right mirrored"
 
@@ -20,7 +21,6 @@ def mirror_clip(clip: MotionClip, suffix: str = "_mirror") -> MotionClip:
 
     Mirroring twice gives the original numbers back (exactly: only signs and a permutation).
     """
-    from teleopit_envs.tracking import mirror as mm
 
     clip = clip.in_model_order()
     undo = bool(suffix) and clip.name.endswith(suffix)  # a mirrored clip mirrored back gets its name back

@@ -23,6 +23,7 @@ from teleopit_envs.math import quat as qm
 from teleopit_envs.motion.clip import MotionClip, load_clip, save_clip
 from teleopit_envs.paths import ASSETS_DIR
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
 
 BUILTIN_DIR = ASSETS_DIR / "motions" / "builtin"
 FPS = 50.0
@@ -134,8 +135,6 @@ def _clip_keyframes() -> dict[str, list[Keyframe]]:
 def generate_clip(name: str, keys: list[Keyframe], fps: float = FPS, iterations: int = 20) -> MotionClip:
     """Solve one clip by keyframe IK with mink."""
     import mink
-
-    from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
 
     model = build_kinematic_model()
     idx = G1Indices.from_model(model)

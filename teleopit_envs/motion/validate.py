@@ -13,6 +13,8 @@ import numpy as np
 
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.motion.errors import MotionFileError
+from teleopit_envs.motion.fk import foot_heights
+from teleopit_envs.robots.g1_limits import joint_limits
 
 
 @dataclass(frozen=True)
@@ -89,8 +91,6 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
 
     joint_pos = clip.joint_pos
     if clip.joint_names:
-        from teleopit_envs.robots.g1_limits import joint_limits
-
         lo, hi = joint_limits(clip.joint_names)
         below = joint_pos < lo - cfg.joint_limit_tol
         above = joint_pos > hi + cfg.joint_limit_tol
@@ -128,8 +128,6 @@ def validate_clip(clip: MotionClip, cfg: ValidationConfig = ValidationConfig()) 
     )
     check_plausible(out, cfg, src, start)
     if cfg.check_feet:
-        from teleopit_envs.motion.fk import foot_heights
-
         feet = foot_heights(out)
         low = feet.min(axis=1)
         if (low < cfg.min_foot_height_m).any():

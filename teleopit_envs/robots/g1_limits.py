@@ -6,12 +6,12 @@ from functools import lru_cache
 
 import numpy as np
 
+from teleopit_envs.robots.g1_model import build_kinematic_model
+
 
 @lru_cache(maxsize=1)
 def _limits_by_name() -> dict[str, tuple[float, float]]:
     import mujoco
-
-    from teleopit_envs.robots.g1_model import build_kinematic_model
 
     m = build_kinematic_model()
     out = {}

@@ -28,6 +28,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from teleopit_envs.hands.config import load_hand_config
+from teleopit_envs.hands.model import build_spec, load_hand
 from teleopit_envs.robots.g1_model import SceneConfig, build_g1_spec
 
 NECK_JOINTS = ("neck_yaw", "neck_pitch")
@@ -54,8 +56,6 @@ class HandLayout:
 
 def hand_layout(hand: str) -> tuple[HandLayout, mujoco.MjSpec]:
     """The hand's active joints and a spec to attach (the real model, else a stand-in)."""
-    from teleopit_envs.hands.config import load_hand_config
-    from teleopit_envs.hands.model import build_spec, load_hand
 
     try:
         model = load_hand(hand)

@@ -31,7 +31,11 @@ from typing import Any, Literal
 
 import numpy as np
 
+from teleopit_envs.paths import require_data
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_model import g1_xml_path
+from teleopit_envs.tracking.config import G1TrackCfg
+from teleopit_envs.tracking.observations import POLICY_DIM
 
 CONTRACT_VERSION = 1
 ActuationKind = Literal["position_actuator", "torque_pd"]
@@ -226,12 +230,8 @@ OBSERVATION_BUILDERS = {
 def robot_xml_path(name: str) -> Path:
     """Source XML of a contract's robot model (``g1_mjlab``: menagerie's; TWIST2's: under the data root)."""
     if name == "g1_mjlab":
-        from teleopit_envs.robots.g1_model import g1_xml_path
-
         return g1_xml_path()
     if name == "twist2_g1_sim2sim_29dof":
-        from teleopit_envs.paths import require_data
-
         return require_data(TWIST2_XML)
     raise ContractMismatchError("robot.name", ROBOT_MODELS, name)
 
@@ -270,7 +270,6 @@ def paper_contract(xml_sha256: str | None = None, history_length: int = 10, name
         xml_sha256: hash of the ``g1_mjlab.xml`` trained on (default: the one here).
         history_length: 10 (every export so far; a NoHistory policy gets its history and ignores it).
     """
-    from teleopit_envs.tracking.observations import POLICY_DIM
 
     return PolicyContract(
         observation="teleopit_g1track",
@@ -306,7 +305,6 @@ def cfg_from_contract(contract: PolicyContract, base: Any = None, **overrides: A
     ``overrides`` (e.g. ``eval=True``, ``model="with-hands"``) are applied to ``base`` first; the contract's
     fields win and the result is checked with :func:`check_cfg`.
     """
-    from teleopit_envs.tracking.config import G1TrackCfg
 
     cfg = (base or G1TrackCfg()).replace(**overrides) if overrides else (base or G1TrackCfg())
     model = cfg.model if cfg.model in CFG_MODELS[contract.robot.name] else CFG_MODELS[contract.robot.name][0]

@@ -9,7 +9,9 @@ import numpy as np
 
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.motion.dataset import load_motions
+from teleopit_envs.render import SceneRenderer
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_model import build_kinematic_model
 from teleopit_envs.tracking.config import G1TrackCfg
 from teleopit_envs.tracking.core import TrackingCore
 from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
@@ -113,8 +115,6 @@ class G1TrackEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from teleopit_envs.render import SceneRenderer
-        from teleopit_envs.robots.g1_model import build_kinematic_model
 
         if self._renderer is None:
             self._renderer = SceneRenderer(self.core.model, 480, 360, ghost_model=build_kinematic_model())

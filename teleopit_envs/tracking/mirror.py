@@ -37,8 +37,10 @@ from typing import Any
 
 import numpy as np
 
+from teleopit_envs.math import quat as qm
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.tracking.observations import CRITIC_TERMS, POLICY_TERMS
+from teleopit_envs.tracking.state import ReferenceFrame, RobotState
 
 #: The reflection's diagonal (sagittal plane: y -> -y).
 S_DIAG = np.array([1.0, -1.0, 1.0])
@@ -324,7 +326,6 @@ def mirror_obs_dict(obs: dict) -> dict:
 # ---------------------------------------------------------------------------------------------------------- MDP state
 def mirror_robot_state(r):
     """A :class:`~teleopit_envs.tracking.state.RobotState` reflected through the world x-z plane (numpy)."""
-    from teleopit_envs.tracking.state import RobotState
 
     return RobotState(
         joint_pos=mirror_joint_pos(r.joint_pos),
@@ -343,7 +344,6 @@ def mirror_robot_state(r):
 
 def mirror_reference_frame(f):
     """A :class:`~teleopit_envs.tracking.state.ReferenceFrame` reflected through the world x-z plane (numpy)."""
-    from teleopit_envs.tracking.state import ReferenceFrame
 
     return ReferenceFrame(
         joint_pos=mirror_joint_pos(f.joint_pos),
@@ -366,8 +366,6 @@ def model_asymmetries(model, tol: float = 1e-9) -> dict[str, float]:
     pair once (named by its left member or the plane body).
     """
     import mujoco
-
-    from teleopit_envs.math import quat as qm
 
     out: dict[str, float] = {}
 

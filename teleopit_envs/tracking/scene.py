@@ -8,11 +8,15 @@ TWIST2 port against its authors' model. A policy contract's actuation is applied
 
 from __future__ import annotations
 
+import copy
 from functools import lru_cache
 
 import mujoco
 
 from teleopit_envs.robots.g1_model import SceneConfig, build_g1_spec
+from teleopit_envs.robots.g1_teleop import build_teleop_spec
+from teleopit_envs.tracking.actuation import apply_actuation
+from teleopit_envs.tracking.contract import robot_xml_path
 
 SELF_CONTACT_SENSOR = "self_contact"
 SELF_CONTACT_SLOTS = 4  # the 4 strongest self-contacts, each (found, fx, fy, fz)
@@ -22,15 +26,12 @@ def build_tracking_spec(cfg: SceneConfig = SceneConfig(), model: str = "default"
     """``model``: ``"default"`` (the training G1), ``"with-hands"`` (:mod:`teleopit_envs.robots.g1_teleop`) or
     ``"twist2-xml"`` (TWIST2's model; only ``cfg.timestep`` applies); ``actuation``: a contract's
     :class:`~teleopit_envs.tracking.contract.Actuation` (``None``: the paper's position actuators)."""
-    from teleopit_envs.tracking.actuation import apply_actuation
 
     if model == "twist2-xml":
         spec = _twist2_spec(cfg)
     elif model == "default":
         spec = build_g1_spec(cfg)
     elif model == "with-hands":
-        from teleopit_envs.robots.g1_teleop import build_teleop_spec
-
         spec, _ = build_teleop_spec(scene=cfg)
     else:
         raise ValueError(f"unknown tracking model {model!r}; expected 'default', 'with-hands' or 'twist2-xml'")
@@ -49,8 +50,6 @@ def build_tracking_spec(cfg: SceneConfig = SceneConfig(), model: str = "default"
 
 
 def _twist2_spec(cfg: SceneConfig) -> mujoco.MjSpec:
-    from teleopit_envs.tracking.contract import robot_xml_path
-
     spec = mujoco.MjSpec.from_file(str(robot_xml_path("twist2_g1_sim2sim_29dof")))
     spec.option.timestep = cfg.timestep
     spec.add_sensor(
@@ -73,6 +72,4 @@ def build_tracking_model(cfg: SceneConfig = SceneConfig(), model: str = "default
 
 
 def _copy_model(model: mujoco.MjModel) -> mujoco.MjModel:
-    import copy
-
     return copy.deepcopy(model)

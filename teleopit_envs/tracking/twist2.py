@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from teleopit_envs.math import quat as qm
+from teleopit_envs.tracking.contract import Actuation, PolicyContract, RobotModel
 from teleopit_envs.tracking.state import ROOT_INDEX, ReferenceFrame, RobotState
 
 NUM_JOINTS = 29
@@ -197,8 +198,6 @@ ONNX_FILE = "policies/twist2/twist2_1017_20k.onnx"  # under the data root; the o
 
 
 def _contract(robot: str, sha: str, kp: tuple, kd: tuple, limit: tuple, armature: tuple | None):
-    from teleopit_envs.tracking.contract import Actuation, PolicyContract, RobotModel
-
     return PolicyContract(
         observation="twist2",
         obs_dim=OBS_DIM,
