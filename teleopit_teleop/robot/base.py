@@ -48,8 +48,8 @@ class RobotMeasurement:
     body_quat_w: np.ndarray  # (B, 4)
     body_lin_vel_w: np.ndarray  # (B, 3)
     body_ang_vel_w: np.ndarray  # (B, 3)
-    imu_ang_vel_b: np.ndarray  # (3,) pelvis gyro
-    imu_lin_vel_b: np.ndarray  # (3,) pelvis velocimeter
+    base_ang_vel_b: np.ndarray  # (3,) pelvis gyro
+    base_lin_vel_b: np.ndarray  # (3,) pelvis velocimeter
     stale: bool = False  # the backend's state is old (hardware link lost): the robot link loop damps
 
     def robot_state(self, last_action: np.ndarray, default_joint_pos: np.ndarray) -> RobotState:
@@ -58,7 +58,7 @@ class RobotMeasurement:
             joint_pos=self.joint_pos[None], joint_vel=self.joint_vel[None],
             body_pos_w=self.body_pos_w[None], body_quat_w=self.body_quat_w[None],
             body_lin_vel_w=self.body_lin_vel_w[None], body_ang_vel_w=self.body_ang_vel_w[None],
-            base_lin_vel_b=self.imu_lin_vel_b[None], base_ang_vel_b=self.imu_ang_vel_b[None],
+            base_lin_vel_b=self.base_lin_vel_b[None], base_ang_vel_b=self.base_ang_vel_b[None],
             pelvis_quat_w=self.root_quat_w[None], last_action=np.asarray(last_action, float)[None],
             default_joint_pos=np.asarray(default_joint_pos, float)[None],
         )  # fmt: skip

@@ -86,5 +86,5 @@ class FakeRobot(RobotLink):
             time_s=self.time_s, joint_pos=self.q.copy(), joint_vel=self.qd.copy(), hand_pos=self.hand.copy(),
             neck_pos=self.neck.copy(), root_pos_w=np.array([0.0, 0.0, g1.DEFAULT_ROOT_HEIGHT]), root_quat_w=quat,
             body_pos_w=pos, body_quat_w=np.tile(quat, (b, 1)), body_lin_vel_w=np.zeros((b, 3)),
-            body_ang_vel_w=np.zeros((b, 3)), imu_ang_vel_b=np.zeros(3), imu_lin_vel_b=np.zeros(3),
+            body_ang_vel_w=np.zeros((b, 3)), base_ang_vel_b=np.zeros(3), base_lin_vel_b=np.zeros(3),
         )  # fmt: skip

@@ -159,5 +159,5 @@ class SimRobot(RobotLink):
                 hand_pos=d.qpos[self._hand_qadr].copy(), neck_pos=d.qpos[self._neck_qadr].copy(),
                 root_pos_w=d.qpos[:3].copy(), root_quat_w=d.qpos[3:7].copy(),
                 body_pos_w=xpos, body_quat_w=xquat, body_lin_vel_w=lin, body_ang_vel_w=ang,
-                imu_ang_vel_b=d.sensordata[self._gyro].copy(), imu_lin_vel_b=d.sensordata[self._velo].copy(),
+                base_ang_vel_b=d.sensordata[self._gyro].copy(), base_lin_vel_b=d.sensordata[self._velo].copy(),
             )  # fmt: skip

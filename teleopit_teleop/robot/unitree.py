@@ -386,7 +386,7 @@ class UnitreeG1Link(RobotLink):
         return RobotMeasurement(
             time_s=float(t), joint_pos=q.copy(), joint_vel=dq.copy(), hand_pos=np.zeros(0), neck_pos=np.zeros(2),
             root_pos_w=root, root_quat_w=quat.copy(), body_pos_w=pos, body_quat_w=bquat, body_lin_vel_w=lin,
-            body_ang_vel_w=ang, imu_ang_vel_b=gyro.copy(), imu_lin_vel_b=np.zeros(3), stale=stale,
+            body_ang_vel_w=ang, base_ang_vel_b=gyro.copy(), base_lin_vel_b=np.zeros(3), stale=stale,
         )  # fmt: skip
 
     # ------------------------------------------------------------------ commands

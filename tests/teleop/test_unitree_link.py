@@ -349,7 +349,7 @@ def test_read_maps_state_and_reports_stale(monkeypatch):
     bus.feed(to_motor(q), to_motor(dq), to_motor(tau), quat=(np.cos(h), np.sin(h), 0, 0), gyro=(0.1, -0.2, 0.3))
     m = link.read()
     assert not m.stale and np.allclose(m.joint_pos, q) and np.allclose(m.joint_vel, dq)
-    assert np.allclose(link.latest_state().tau, tau) and np.allclose(m.imu_ang_vel_b, [0.1, -0.2, 0.3])
+    assert np.allclose(link.latest_state().tau, tau) and np.allclose(m.base_ang_vel_b, [0.1, -0.2, 0.3])
     assert np.allclose(m.root_quat_w, [np.cos(h), np.sin(h), 0, 0]) and np.allclose(m.body_quat_w[0], m.root_quat_w)
     assert m.body_pos_w.shape == (14, 3) and m.neck_pos.shape == (2,) and m.hand_pos.shape == (0,)
     # standing at the default pose upright: pelvis at the default height (the foot model's own answer)
