@@ -15,11 +15,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from teleopit_envs.errors import TeleopitEnvsError
+
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 ASSETS_DIR = PROJECT_ROOT / "assets"
 
 
-class DataNotFoundError(FileNotFoundError):
+class DataNotFoundError(TeleopitEnvsError, FileNotFoundError):
     """A model or data file the caller asked for is not available; the message says how to get it."""
 
 

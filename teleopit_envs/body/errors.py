@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from teleopit_envs.errors import TeleopitEnvsError
 
-class BodyInputError(ValueError):
+
+class BodyInputError(TeleopitEnvsError, ValueError):
     """A human-motion input (BVH file, PICO frame, mapping config) was refused.
 
     The message names the file (or source), the field or line, and the bad value.

@@ -1,5 +1,7 @@
 """Errors of the motion library."""
 
+from teleopit_envs.errors import TeleopitEnvsError
 
-class MotionFileError(ValueError):
+
+class MotionFileError(TeleopitEnvsError, ValueError):
     """A motion file was refused; the message names the file, frame or field, and the problem."""

@@ -7,6 +7,8 @@ import pickle
 from pathlib import Path
 from typing import Any
 
+from teleopit_envs.errors import TeleopitEnvsError
+
 _ALLOWED = {
     ("numpy.core.multiarray", "_reconstruct"),
     ("numpy._core.multiarray", "_reconstruct"),
@@ -21,7 +23,7 @@ _ALLOWED = {
 }
 
 
-class UnsafePickleError(pickle.UnpicklingError):
+class UnsafePickleError(TeleopitEnvsError, pickle.UnpicklingError):
     """The pickle references something other than numpy arrays."""
 
 

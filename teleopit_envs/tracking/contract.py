@@ -31,6 +31,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.paths import require_data
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_model import g1_xml_path
@@ -48,7 +49,7 @@ TWIST2_XML = "policies/twist2/model/g1_sim2sim_29dof.xml"
 _REL_TOL = 1e-9
 
 
-class ContractMismatchError(ValueError):
+class ContractMismatchError(TeleopitEnvsError, ValueError):
     """A policy contract and the setup that would run it disagree (or a contract is malformed)."""
 
     def __init__(self, field: str, expected: Any, got: Any, where: str = ""):

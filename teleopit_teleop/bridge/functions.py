@@ -12,12 +12,14 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+from teleopit_teleop.errors import TeleopitTeleopError
+
 TRACKING = "Tracking"
 START_CAMERA = "StartReceivePcCamera"
 STOP_CAMERA = "StopReceivePcCamera"
 
 
-class PayloadError(ValueError):
+class PayloadError(TeleopitTeleopError, ValueError):
     """A payload that does not decode.
 
     Attributes:

@@ -20,6 +20,8 @@ import struct
 from dataclasses import dataclass, field
 from enum import IntEnum
 
+from teleopit_teleop.errors import TeleopitTeleopError
+
 HEAD_TO_HOST = 0x3F
 """Head byte of headset -> host frames."""
 HEAD_TO_HEADSET = 0xCF
@@ -56,7 +58,7 @@ class Command(IntEnum):
 _KNOWN_COMMANDS = frozenset(int(c) for c in Command)
 
 
-class ProtocolError(ValueError):
+class ProtocolError(TeleopitTeleopError, ValueError):
     """A byte string that is not one valid frame.
 
     Attributes:

@@ -22,10 +22,12 @@ from mcap.records import Attachment, Channel, Chunk, Header, Message, Metadata, 
 from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
+from teleopit_teleop.errors import TeleopitTeleopError
+
 MAGIC = b"\x89MCAP0\r\n"
 
 
-class RepairError(ValueError):
+class RepairError(TeleopitTeleopError, ValueError):
     """The file cannot be repaired (not an MCAP file, or nothing to recover)."""
 
 

@@ -38,6 +38,7 @@ import numpy as np
 
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_kinematics import G1Kinematics, tracked_body_state_w
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
 from teleopit_teleop.robot.unitree_map import NUM_MOTOR_SLOTS, motor_of_joint
 
@@ -64,7 +65,7 @@ MODE_PR = 0  # ankles/waist commanded as pitch/roll joints (the SDK's "PR"); 1 =
 MOTOR_ENABLE = 1
 
 
-class RobotBackendError(RuntimeError):
+class RobotBackendError(TeleopitTeleopError, RuntimeError):
     """A robot backend cannot be used (missing SDK, no robot on the network, bad state)."""
 
 
