@@ -5,7 +5,9 @@ Modules: ``keypoints`` (MediaPipe-21 layout, OpenXR-26 conversion, wrist frame),
 (``q̄ = φ(q)``), ``kinematics`` (keypoints + Jacobians), ``objective`` (loss terms and
 gradients), ``retargeter`` (SLSQP), ``mink_baseline``, ``methods``, ``metrics``,
 ``recordings``, ``synthetic``, ``bench``, ``plots``, ``env`` / ``registration``
-(``Teleopit/HandRetarget-v0``) and ``cli`` (``teleopit bench hands``).
+(``Teleopit/HandRetarget-v0``), ``cli`` (``teleopit bench hands``), ``mirror`` / ``sides`` (left hands,
+the live runtime's pair), ``pose_sampler`` / ``learned`` / ``learned_train`` / ``learned_eval`` (the
+learned retargeter, method ``learned``).
 """
 
 from teleopit_envs.hands.config import HandConfig, HandConfigError, list_hands, load_hand_config
