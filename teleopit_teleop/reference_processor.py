@@ -88,10 +88,6 @@ class G1Kinematics(g1k.G1Kinematics):
         return self.tracked_body_poses(pose.root_pos_w, pose.root_quat_w, pose.joint_pos)
 
 
-def _yaw_quat(angle: float) -> np.ndarray:
-    return np.array([np.cos(angle / 2), 0.0, 0.0, np.sin(angle / 2)])
-
-
 class ReferenceProcessor:
     """Timeline, alignment, FK and velocity filters (see the module docstring).
 
@@ -203,7 +199,7 @@ class ReferenceProcessor:
         body_pos, body_quat = self.fk(pose)
         a, qa = body_pos[ANCHOR_INDEX], body_quat[ANCHOR_INDEX]
         dpsi = float(qm.yaw(np.asarray(robot_anchor_quat_w)) - qm.yaw(qa))
-        rot = _yaw_quat(dpsi)
+        rot = qm.from_yaw(dpsi)
         offset = np.asarray(robot_anchor_pos_w, float) - qm.apply(rot, a)
         offset[2] = 0.0
         self._align = (dpsi, offset)
@@ -219,7 +215,7 @@ class ReferenceProcessor:
         if self._align is None:
             return pose
         dpsi, offset = self._align
-        rot = _yaw_quat(dpsi)
+        rot = qm.from_yaw(dpsi)
         return RefPose(qm.apply(rot, pose.root_pos_w) + offset, qm.multiply(rot, pose.root_quat_w), pose.joint_pos)
 
     # ---------------------------------------------------------------- output
@@ -286,4 +282,4 @@ class ReferenceProcessor:
 def standing_pose(robot_root_pos_w: np.ndarray, robot_root_quat_w: np.ndarray) -> RefPose:
     """The default pose at the robot's horizontal position and heading, default root height."""
     pos = np.array([robot_root_pos_w[0], robot_root_pos_w[1], g1.DEFAULT_ROOT_HEIGHT])
-    return RefPose(pos, _yaw_quat(float(qm.yaw(np.asarray(robot_root_quat_w)))), g1.default_joint_pos())
+    return RefPose(pos, qm.from_yaw(float(qm.yaw(np.asarray(robot_root_quat_w)))), g1.default_joint_pos())

@@ -11,6 +11,12 @@ Two 6-D rotation layouts, both the first two columns of ``R`` (Zhou et al. 2019)
   row, ``(r00, r01, r10, r11, r20, r21)``; the tracking observation's layout (trained policies).
 * ``sixd_colmajor`` (:func:`matrix_to_sixd_colmajor`, :func:`sixd_colmajor_to_matrix`): column by column,
   ``(r00, r10, r20, r01, r11, r21)``; the LeRobot policy action's layout.
+
+Yaw (the project's one word for heading, ``psi``): the angle about +Z of the body x axis projected on the
+ground, :func:`yaw` of a quaternion, :func:`yaw_from_matrix` of a matrix; a rotation by ``psi`` about +Z is
+:func:`from_yaw` (quaternion) or :func:`matrix_from_yaw` (matrix), and :func:`yaw_quat` is ``q``'s yaw part.
+A *heading frame* (the metrics' MPJPE, the policy action's planar displacement, the reference alignment) is
+the frame turned by ``psi`` about +Z.
 """
 
 from __future__ import annotations
@@ -225,8 +231,17 @@ def matrix_from_yaw(angle) -> np.ndarray:
     )
 
 
+def from_yaw(angle) -> np.ndarray:
+    """Quaternions (..., 4) of rotations about +Z by ``angle`` (...,) radians: ``(cos(a/2), 0, 0, sin(a/2))``."""
+    half = np.asarray(angle, dtype=np.float64) / 2
+    out = np.zeros(half.shape + (4,))
+    out[..., 0] = np.cos(half)
+    out[..., 3] = np.sin(half)
+    return out
+
+
 def yaw_quat(q: np.ndarray) -> np.ndarray:
-    """The pure-yaw part of ``q`` (..., 4)."""
+    """The pure-yaw part of ``q`` (..., 4): the rotation by :func:`yaw` of ``q`` about +Z."""
     psi = yaw(q)
     return from_axis_angle(np.array([0.0, 0.0, 1.0]), psi)
 

@@ -87,3 +87,14 @@ def test_from_matrix_round_trip():
     q = _rand_q(40)
     q = np.where(q[:, :1] < 0, -q, q)
     np.testing.assert_allclose(qm.from_matrix(qm.to_matrix(q)), q, atol=1e-12)
+
+
+def test_from_yaw_is_the_rotation_about_z():
+    psi = rng.uniform(-np.pi, np.pi, 9)
+    q = qm.from_yaw(psi)
+    np.testing.assert_allclose(qm.to_matrix(q), qm.matrix_from_yaw(psi), atol=1e-12)
+    np.testing.assert_allclose(qm.yaw(q), psi, atol=1e-12)
+    for a in (0.3, -2.0, 3.1):  # the reference processor's former helper, bit for bit
+        np.testing.assert_array_equal(qm.from_yaw(a), np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)]))
+    q = _rand_q(5)
+    np.testing.assert_allclose(qm.yaw_quat(q), qm.from_yaw(qm.yaw(q)), atol=1e-15)
