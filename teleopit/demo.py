@@ -12,7 +12,16 @@ import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
+import imageio
 import numpy as np
+
+from teleopit_envs.math.quat import apply_inverse, slerp
+from teleopit_envs.motion.fk import build_reference
+from teleopit_envs.motion.loaders import load_motion
+from teleopit_envs.motion.synthetic import builtin_clips
+from teleopit_envs.paths import data_root
+from teleopit_envs.render import SceneRenderer, ensure_headless_gl, label
+from teleopit_envs.robots.g1_model import G1Indices, build_g1_model, build_kinematic_model
 
 
 @dataclass(frozen=True)
@@ -27,9 +36,6 @@ class PDReplayResult:
 
 def default_demo_clip():
     """A shared LAFAN1 walk when the data is there, else the built-in arm-swing clip."""
-    from teleopit_envs.motion.loaders import load_motion
-    from teleopit_envs.motion.synthetic import builtin_clips
-    from teleopit_envs.paths import data_root
 
     root = data_root()
     if root is not None and (root / "motions/g1_lafan1_csv/walk1_subject1.csv").exists():
@@ -40,9 +46,6 @@ def default_demo_clip():
 def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: int = 25, size=(400, 304)) -> PDReplayResult:
     """Run the two PD replays side by side (and render them when ``video`` is given)."""
     import mujoco
-
-    from teleopit_envs.motion.fk import build_reference
-    from teleopit_envs.robots.g1_model import G1Indices, build_g1_model, build_kinematic_model
 
     ref = build_reference(clip, fps=50.0)
     model = build_g1_model()
@@ -65,8 +68,6 @@ def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: 
     renderer = None
     frames = []
     if video is not None:
-        from teleopit_envs.render import SceneRenderer
-
         renderer = SceneRenderer(model, width=size[0], height=size[1], ghost_model=build_kinematic_model())
     wz, fz, err = [], [], 0.0
     fall = None
@@ -78,7 +79,6 @@ def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: 
             a = (s + 1) / decimation
             # Welded root: position and velocity written from the reference every physics step.
             welded.qpos[:3] = (1 - a) * ref.root_pos[k] + a * ref.root_pos[k + 1]
-            from teleopit_envs.math.quat import slerp
 
             welded.qpos[3:7] = slerp(ref.root_quat[k], ref.root_quat[k + 1], a)
             welded.qvel[:3] = ref.root_lin_vel[k]
@@ -94,14 +94,11 @@ def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: 
             ghost = np.zeros(model.nq)
             ghost[:3], ghost[3:7] = ref.root_pos[k + 1], ref.root_quat[k + 1]
             ghost[idx.qpos_adr] = ref.joint_pos[k + 1]
-            from teleopit_envs.render import label
 
             left = label(renderer.render(welded, ghost), "root welded to reference, PD joints")
             right = label(renderer.render(free, ghost), "free base, PD replay: no policy")
             frames.append(np.concatenate([left, right], axis=1))
     if renderer is not None:
-        import imageio
-
         video.parent.mkdir(parents=True, exist_ok=True)
         imageio.mimwrite(video, frames, fps=fps_video, codec="libx264", macro_block_size=8)
         renderer.close()
@@ -109,8 +106,6 @@ def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: 
 
 
 def _world_to_body(quat_wxyz: np.ndarray, vec_w: np.ndarray) -> np.ndarray:
-    from teleopit_envs.math.quat import apply_inverse
-
     return apply_inverse(quat_wxyz, vec_w)
 
 
@@ -120,12 +115,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--clip", type=Path, default=None, help="a motion file (default: LAFAN1 walk, else built-in)")
     parser.add_argument("--seconds", type=float, default=6.0)
     args = parser.parse_args(argv)
-    from teleopit_envs.render import ensure_headless_gl
 
     ensure_headless_gl()
     if args.clip is not None:
-        from teleopit_envs.motion.loaders import load_motion
-
         clip = load_motion(args.clip)
     else:
         clip = default_demo_clip()

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from teleopit_agents.policy import TrackingPolicy
+
 TASK_NAMES = ("g1track", "g1track-nohistory", "g1track-norewind", "handretarget")  # teleopit_envs.dm.TASKS
 
 
@@ -91,7 +93,6 @@ def _policy_fn(path: Path | None):
     """``time_step -> action`` from an exported tracking policy, or None (the viewer's midpoint action)."""
     if path is None:
         return None
-    from teleopit_agents.policy import TrackingPolicy
 
     policy = TrackingPolicy.load(path)
     return lambda time_step: policy.act_from_env_obs(time_step.observation).astype(np.float32)

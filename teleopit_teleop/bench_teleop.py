@@ -31,6 +31,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from teleopit_teleop.runtime.runtime import DEFAULT_POLICY, TeleopConfig, TeleopError, TeleopRuntime
+
 PATHS = (("body", "control"), ("hands", "hands"), ("view", "view"))  # path -> the loop that commands it
 PATH_NAMES = tuple(p for p, _ in PATHS)
 
@@ -43,7 +45,6 @@ def _cpu_s() -> float:
 def run_bench(policy: str, duration_s: float, robot: str = "sim", input_spec: str = "replay:builtin",
               camera: bool = True) -> dict:  # fmt: skip
     """Run the runtime for ``duration_s`` and return the measurements."""
-    from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopRuntime
 
     cfg = TeleopConfig(input=input_spec, robot=robot, policy=policy, duration_s=duration_s, auto_mocap_s=1.0, camera=camera)
     rt = TeleopRuntime(cfg)
@@ -197,7 +198,6 @@ def run_soak(policy: str, duration_s: float, window_s: float = 30.0, robot: str 
     The runtime runs without its own duration; its supervision callback takes a snapshot at each
     window boundary and stops the run after the last one (``record``: the MCAP file covers the run).
     """
-    from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopRuntime
 
     if not duration_s > 0:
         raise ValueError(f"bench teleop --soak must be > 0 s, got {duration_s}")
@@ -276,8 +276,6 @@ def print_soak(res: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from teleopit_teleop.runtime.runtime import DEFAULT_POLICY, TeleopError
-
     p = argparse.ArgumentParser(prog="teleopit bench teleop", description=__doc__.splitlines()[0])
     p.add_argument("--policy", default=str(DEFAULT_POLICY))
     p.add_argument("--duration", type=float, default=30.0, help="seconds (one report over the run)")

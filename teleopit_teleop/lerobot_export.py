@@ -43,7 +43,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+from mcap.reader import make_reader
 
+from teleopit_envs.robots.g1_constants import JOINT_NAMES
 from teleopit_teleop.policy_action import policy_action_chunks
 from teleopit_teleop.recording.topics import CAMERA_NECK, REFERENCE_ACTION, ROBOT_STATE
 
@@ -102,7 +106,6 @@ def read_session(path: str | Path) -> Episode:
     Raises:
         ExportError: unreadable file, no synchronised frames, or varying widths.
     """
-    from mcap.reader import make_reader
 
     ticks: dict[int, dict[str, Any]] = defaultdict(dict)
     cams = 0
@@ -152,7 +155,6 @@ def state_names(width: int) -> list[str]:
 
     The recording does not say which hand model was used, so hand joints are ``{side}_hand_{i}``.
     """
-    from teleopit_envs.robots.g1_constants import JOINT_NAMES
 
     hands = width - len(JOINT_NAMES) - len(NECK_NAMES)
     if hands < 0:
@@ -321,8 +323,6 @@ class _SchedulingGuard:
 
 # ----------------------------------------------------------------------------------------------- parquet
 def _fixed_list(values: np.ndarray):
-    import pyarrow as pa
-
     arr = pa.array(values.reshape(-1).astype(np.float32), type=pa.float32())
     for size in reversed(values.shape[1:]):
         arr = pa.FixedSizeListArray.from_arrays(arr, size)
@@ -331,8 +331,6 @@ def _fixed_list(values: np.ndarray):
 
 def _write_tasks(path: Path, tasks: list[str]) -> None:
     """``meta/tasks.parquet`` as pandas writes a frame indexed by ``task`` (LeRobot reads it with pandas)."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
     pandas_meta = {
         "index_columns": ["task"],
@@ -364,8 +362,6 @@ def export_lerobot(sessions: list[str | Path], out: str | Path, fps: int = 30, c
     Raises:
         ExportError: bad session, sessions of different widths, a non-integer ``fps``, or a tick rate that is not ``fps``.
     """
-    import pyarrow as pa
-    import pyarrow.parquet as pq
 
     if not sessions:
         raise ExportError("no sessions given")

@@ -21,6 +21,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+
 from teleopit_teleop.bridge.tracking import TrackingError, UnityTracking, encode_tracking, parse_tracking
 
 FORMAT_NAME = "teleopit-xr-session"
@@ -134,12 +137,9 @@ def _read_jsonl(path: Path) -> Session:
 
 
 def _load_mcap(path: Path) -> Session:
-    from mcap.reader import make_reader
-
     times: list[float] = []
     frames: list[UnityTracking] = []
     skipped = 0
-    from mcap.exceptions import McapError
 
     try:
         with open(path, "rb") as fh:

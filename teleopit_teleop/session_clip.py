@@ -22,7 +22,8 @@ from teleopit_envs.motion.resample import resample
 from teleopit_envs.robots.g1_constants import JOINT_NAMES
 from teleopit_teleop.frames import unity_to_xr_frame
 from teleopit_teleop.inputs.body import SourceBodyRetargeter, pico_body_spec
-from teleopit_teleop.session import Session
+from teleopit_teleop.session import Session, SessionError
+from teleopit_teleop.sources import load_replay
 
 
 def session_to_clip(session: Session, fps: float = 50.0, human_height: float | None = None) -> MotionClip:
@@ -58,8 +59,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fps", type=float, default=50.0)
     p.add_argument("--height", type=float, default=None, help="operator height in m (default 1.70)")
     args = p.parse_args(argv)
-    from teleopit_teleop.session import SessionError
-    from teleopit_teleop.sources import load_replay
 
     try:
         session = load_replay(args.session)

@@ -13,7 +13,7 @@ import socket
 import threading
 import time
 from collections.abc import Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Self
 
 from teleopit_teleop.bridge import functions as fn
@@ -216,8 +216,6 @@ class HeadsetClient:
 
 
 def _restamp(tracking: UnityTracking, stamp_ns: int) -> UnityTracking:
-    from dataclasses import replace
-
     return replace(tracking, timestamp_ns=stamp_ns)
 
 

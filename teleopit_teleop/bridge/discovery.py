@@ -23,6 +23,7 @@ Nothing broadcasts by default: the server starts a broadcaster only with
 
 from __future__ import annotations
 
+import fcntl
 import ipaddress
 import logging
 import re
@@ -72,8 +73,6 @@ def _parse_ip_addr(output: str) -> list[tuple[str, ipaddress.IPv4Interface]]:
 
 
 def _ioctl_interfaces() -> list[tuple[str, ipaddress.IPv4Interface]]:
-    import fcntl
-
     out = []
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
         for _, name in socket.if_nameindex():

@@ -28,6 +28,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from teleopit_envs.math import quat as qm
+from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_kinematics import G1Kinematics as Fk
+from teleopit_envs.robots.g1_teleop import NECK_CAMERA, NECK_JOINTS, build_teleop_spec
 from teleopit_teleop.recording.topics import EVENTS, ROBOT_STATE, TopicSpec
 
 if TYPE_CHECKING:
@@ -220,10 +223,6 @@ class G1Kinematics:
     """
 
     def __init__(self) -> None:
-        from teleopit_envs.robots import g1_constants as g1
-        from teleopit_envs.robots.g1_kinematics import G1Kinematics as Fk
-        from teleopit_envs.robots.g1_teleop import NECK_CAMERA, NECK_JOINTS
-
         self.fk = Fk(kinematic_model())
         m = self.fk.model
         self._neck_qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in NECK_JOINTS])
@@ -272,7 +271,6 @@ class G1Kinematics:
 @functools.cache
 def kinematic_model() -> mujoco.MjModel:
     """The teleop G1 without hands, with the neck mount and camera (compiled once per process)."""
-    from teleopit_envs.robots.g1_teleop import build_teleop_spec
 
     spec, _ = build_teleop_spec(None, neck=True)
     return spec.compile()

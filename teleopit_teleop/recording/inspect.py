@@ -17,7 +17,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pyarrow.parquet as pq
+from mcap.reader import make_reader
 
+from teleopit_teleop.lerobot_export import read_session
 from teleopit_teleop.recording.foxglove import LOG, SCENE, TF
 from teleopit_teleop.recording.topics import CAMERA_NECK, EVENTS, REFERENCE_ACTION, ROBOT_STATE, XR_RAW
 
@@ -51,9 +54,6 @@ def inspect_session(path: str | Path) -> SessionSummary:
     Raises:
         ValueError: unreadable file, no tick with both a state and a reference, or widths varying within it.
     """
-    from mcap.reader import make_reader
-
-    from teleopit_teleop.lerobot_export import read_session
 
     out = SessionSummary(str(path))
     try:
@@ -98,7 +98,6 @@ class LeRobotSummary:
 
 def inspect_lerobot(root: str | Path) -> LeRobotSummary:
     """Read ``root/meta/info.json`` and the data parquet; check the columns against the declared features."""
-    import pyarrow.parquet as pq
 
     root = Path(root)
     out = LeRobotSummary(str(root))

@@ -10,11 +10,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
 import time
+
+from teleopit_teleop.runtime.runtime import DEFAULT_POLICY, TeleopConfig, TeleopRuntime
 
 
 def chromium_command(url: str, profile: str, size: str = "800,600") -> list[str]:
@@ -36,8 +40,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", default=None)
     args = p.parse_args(argv)
     import psutil
-
-    from teleopit_teleop.runtime.runtime import DEFAULT_POLICY, TeleopConfig, TeleopRuntime
 
     viewer = "none" if args.no_viewer else "meshcat"
     rt = TeleopRuntime(TeleopConfig(policy=args.policy or str(DEFAULT_POLICY), viewer=viewer, duration_s=args.duration))
@@ -64,9 +66,6 @@ def main(argv: list[str] | None = None) -> int:
     code = rt.run(on_tick)
     summary = rt.summary()
     if state["browser"] is not None:
-        import os
-        import signal
-
         os.killpg(state["browser"].pid, signal.SIGTERM)
         state["browser"].wait(20)
     shutil.rmtree(profile, ignore_errors=True)

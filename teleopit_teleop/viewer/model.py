@@ -20,7 +20,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from teleopit_envs.hands.model import load_hand
 from teleopit_envs.robots import g1_constants as g1
+from teleopit_envs.robots.g1_model import G1Indices
+from teleopit_envs.robots.g1_teleop import HAND_SIDES, NECK_JOINTS, build_teleop_spec
 
 ROOT_DIM = 7
 
@@ -40,7 +43,6 @@ def build_viewer_model(hand: str | None = "linkerhand_l6_right") -> tuple[mujoco
     Returns:
         The compiled model and the active hand joint names in row order (``left_hand_*`` then ``right_hand_*``).
     """
-    from teleopit_envs.robots.g1_teleop import HAND_SIDES, build_teleop_spec
 
     spec, layout = build_teleop_spec(hand, neck=True)
     names: tuple[str, ...] = ()
@@ -52,8 +54,6 @@ def build_viewer_model(hand: str | None = "linkerhand_l6_right") -> tuple[mujoco
 
 
 def _add_hand_meshes(spec: mujoco.MjSpec, hand: str, sides: tuple[str, ...]) -> None:
-    from teleopit_envs.hands.model import load_hand
-
     hm = load_hand(hand, meshes=True).model
     for side in sides:
         for g in range(hm.ngeom):
@@ -102,9 +102,6 @@ class RowToQpos:
     """
 
     def __init__(self, model: mujoco.MjModel, hand_joints: tuple[str, ...]) -> None:
-        from teleopit_envs.robots.g1_model import G1Indices
-        from teleopit_envs.robots.g1_teleop import NECK_JOINTS
-
         self.model = model
         self.idx = G1Indices.from_model(model)
         self.hand_adr = np.array([model.jnt_qposadr[model.joint(n).id] for n in hand_joints], dtype=int)
