@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import json
 import time
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from teleopit_agents.models import mlp
 from teleopit_envs.hands.env import observe_keypoints
 from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.model import HandModel
@@ -38,7 +38,9 @@ class HandPolicyMLP(nn.Module):
     def __init__(self, out_dim: int, hidden: tuple[int, ...] = (128, 128)) -> None:
         super().__init__()
         self.hidden = tuple(hidden)
-        self.net = mlp(IN_DIM, hidden, out_dim)  # Linear + ELU per hidden layer, then Linear
+        dims = (IN_DIM, *self.hidden)
+        layers = [m for a, b in pairwise(dims) for m in (nn.Linear(a, b), nn.ELU())]
+        self.net = nn.Sequential(*layers, nn.Linear(dims[-1], out_dim))
         self.register_buffer("mean", torch.zeros(IN_DIM))
         self.register_buffer("std", torch.ones(IN_DIM))
 
