@@ -71,13 +71,8 @@ class ReferenceProcessorConfig:
             raise ValueError(f"ReferenceProcessorConfig.gap_s must be > 0, got {self.gap_s}")
 
 
-@dataclass(frozen=True)
-class RefPose:
-    """One reference pose: root (pelvis) position (3,), orientation (4,) w,x,y,z, joints (29,)."""
-
-    root_pos_w: np.ndarray
-    root_quat_w: np.ndarray
-    joint_pos: np.ndarray
+#: One reference pose: root (pelvis) position (3,), orientation (4,) w,x,y,z, joints (29,) (the project's one pose container).
+RefPose = g1k.G1Pose
 
 
 class G1Kinematics(g1k.G1Kinematics):

@@ -273,7 +273,7 @@ class BodyRetargeter:
             lowest = self.ik.lowest_foot_z(data)
         dz = self._ground.update(lowest)
         out_pos = root_pos + np.array([0.0, 0.0, dz])
-        self._last_ref = G1Reference(t, out_pos, root_quat.copy(), joints.copy())
+        self._last_ref = G1Reference(root_pos_w=out_pos, root_quat_w=root_quat.copy(), joint_pos=joints.copy(), timestamp_s=t)
         self.stats.frames_out += 1
         return self._last_ref
 

@@ -24,6 +24,7 @@ neck), the Unitree link (joints + IMU -> poses and velocities), and
 from __future__ import annotations
 
 from collections.abc import Iterator
+from dataclasses import dataclass
 from functools import lru_cache
 
 import mujoco
@@ -34,6 +35,25 @@ from teleopit_envs.robots.g1_model import G1Indices, build_kinematic_model
 
 #: The G1's sole sites, left then right.
 FOOT_SITES: tuple[str, str] = ("left_foot", "right_foot")
+
+
+@dataclass(frozen=True, eq=False)
+class G1Pose:
+    """One G1 configuration, world frame: the project's one container for "root pose + joints" at an instant.
+
+    :class:`~teleopit_envs.body.reference.G1Reference` (the retargeter's output) adds its timestamp; the
+    reference processor's ``RefPose`` is this class; a sequence of poses is a
+    :class:`~teleopit_envs.motion.clip.MotionClip`.
+
+    Attributes:
+        root_pos_w: (3,) pelvis position (m).
+        root_quat_w: (4,) pelvis orientation (w, x, y, z).
+        joint_pos: (29,) joint positions in :data:`~teleopit_envs.robots.g1_constants.JOINT_NAMES` order (rad).
+    """
+
+    root_pos_w: np.ndarray
+    root_quat_w: np.ndarray
+    joint_pos: np.ndarray
 
 
 @lru_cache(maxsize=1)

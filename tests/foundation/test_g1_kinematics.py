@@ -140,3 +140,14 @@ def test_body_velocity_w_broadcasts_over_a_batch_and_reads_mjdata(kin):
         one = body_velocity_w(*row)
         np.testing.assert_array_equal(lin[i], one[0])
         np.testing.assert_array_equal(ang[i], one[1])
+
+
+def test_one_pose_container():
+    """G1Reference (retargeter output) and the reference processor's RefPose are G1Pose."""
+    from teleopit_envs.body.reference import G1Reference
+    from teleopit_envs.robots.g1_kinematics import G1Pose
+    from teleopit_teleop.reference_processor import RefPose
+
+    assert RefPose is G1Pose and issubclass(G1Reference, G1Pose)
+    ref = G1Reference(root_pos_w=np.zeros(3), root_quat_w=np.array([1.0, 0, 0, 0]), joint_pos=np.zeros(29), timestamp_s=0.5)
+    assert ref.timestamp_s == 0.5 and ref.joint_pos.shape == (29,)
