@@ -24,14 +24,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = {"teleopit_envs": 0, "teleopit_agents": 1, "teleopit_teleop": 2, "benchmarks": 3, "teleopit": 4}
 
-KNOWN_OPEN = {
-    # owned by the runtime work; remove when fixed
-    frozenset({"teleopit_teleop.sources", "teleopit_teleop.inputs.bvh", "teleopit_teleop.inputs.xrobotoolkit"}),
-    frozenset({"teleopit_teleop.runtime.runtime", "teleopit_teleop.video.worker"}),
-}
-"""Import cycles (each as the set of modules in one strongly connected component) known and being fixed
-elsewhere. The cycle test fails on any other cycle, and on an entry here that no longer occurs."""
-
 _IMPORT_CALLS = {"import_module", "find_spec", "__import__"}
 
 
@@ -192,15 +184,9 @@ def test_no_module_imports_a_higher_layer(graph):
     assert not up, "imports into a higher layer (" + " <- ".join(LAYERS) + "):\n  " + "\n  ".join(map(str, up))
 
 
-def test_no_import_cycles_beyond_the_known_open_ones(graph):
+def test_no_import_cycles(graph):
     found = cycles(graph)
-    new = [c for c in found if c not in KNOWN_OPEN]
-    stale = [c for c in KNOWN_OPEN if c not in found]
-    lines = [f"  cycle {describe(c, graph)}" for c in new]
-    lines += [f"  KNOWN_OPEN entry no longer occurs (remove it): {sorted(c)}" for c in stale]
-    assert not lines, "import cycles:\n" + "\n".join(lines)
-    if found:  # the known ones, named, so that a passing run still says they are open
-        print("known open import cycles:\n" + "\n".join(f"  {describe(c, graph)}" for c in found))
+    assert not found, "import cycles:\n" + "\n".join(f"  cycle {describe(c, graph)}" for c in found)
 
 
 # ----------------------------------------------------------------------------- the walker itself
