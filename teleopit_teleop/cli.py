@@ -188,9 +188,10 @@ def teleop_main(argv: list[str] | None = None) -> int:
     summary = runtime.summary()
     loops = summary["loops"]
     for name, st in loops.items():
-        rate = st.get("output_hz", 0.0) if name in ("hands", "camera") else st.get("rate_hz", 0.0)  # delivered
         extra = f", latency p50 {st['latency_ms_p50']:.1f} / p99 {st['latency_ms_p99']:.1f} ms" if "latency_ms_p50" in st else ""
-        print(f"teleop: {name:<11} {rate:6.1f} Hz, {int(st['late'])} late, {st['restarts']} restarts{extra}")
+        # over the whole run: ticks, and what was delivered (commands, frames, records)
+        print(f"teleop: {name:<11} {st.get('rate_hz', 0.0):6.1f} Hz ticks, {st.get('output_hz', 0.0):6.1f} Hz delivered, "
+              f"{int(st['late'])} late, {st['restarts']} restarts{extra}")  # fmt: skip
     print(f"teleop: final mode {summary['mode']}, {summary['policy_steps']} policy steps, events: {', '.join(summary['events'])}")
     if summary["failure"]:
         print(f"teleop: critical failure: {summary['failure']} (robot damped)", file=sys.stderr)

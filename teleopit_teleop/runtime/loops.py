@@ -71,10 +71,12 @@ class XRCapture:
         msg = self.source.channel.wait(0.05)
         if msg is None:
             return
+        t0 = time.monotonic()
         for out in self.outs:
             out.publish(msg.value, msg.stamp_ns)
         for hook in self.hooks:
             hook(msg.value, msg.stamp_ns)
+        self.stats.output(time.monotonic() - t0, time.monotonic_ns() * 1e-9 - msg.stamp_ns * 1e-9)  # a frame delivered
 
 
 class _PacedConsumer:

@@ -133,7 +133,10 @@ class Recording:
                 self.events.emit("recording_failed", str(rec.error))
             self.worker.finish()
             return
+        t0, written = time.monotonic(), rec.messages
         self.loop.tick()
+        if rec.messages > written:  # delivered: something was recorded
+            self.worker.stats.output(time.monotonic() - t0)
 
     def close(self) -> None:
         """Write the last events, then finish the file."""

@@ -93,6 +93,9 @@ def test_a_new_source_publishing_unity_messages_is_recorded(short_session, tmp_p
     assert 10 <= len(raws) <= len(src_sent)  # latest only, at the 30 Hz recording rate
     wire = [encode_tracking(f) for f in short_session.frames]
     assert all(m["tracking"] in wire for m in raws)  # what the source published, as on the wire
+    loops = rt.summary()["loops"]  # delivered counts: frames forwarded, ticks that recorded something
+    assert 0 < loops["xr_capture"]["outputs"] <= rt.source.channel.published
+    assert 0 < loops["recording"]["outputs"] <= loops["recording"]["ticks"]
 
 
 def test_a_source_without_unity_messages_records_no_raw(short_session, tmp_path):
