@@ -11,6 +11,8 @@ stalled one) and stops when its parent's stop flag is set or the parent dies.
 
 from __future__ import annotations
 
+import io
+import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass
@@ -62,9 +64,7 @@ def image_words(config: CameraConfig) -> int:
 def camera_process_main(qpos_name: str, nq: int, image_name: str, hand: str | None, config: CameraConfig,
                         stop_name: str, parent_pid: int, beat_name: str) -> None:  # fmt: skip
     """Child process entry point (see the module docstring)."""
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import io
-
+    os.environ.setdefault("MUJOCO_GL", "egl")  # before mujoco (and the G1 spec, which imports it) loads: here, not at the top
     import mujoco
     from PIL import Image
 
@@ -132,8 +132,6 @@ class CameraProcess:
         self.t_last = 0.0
 
     def start(self) -> None:
-        import multiprocessing as mp
-
         self.stop_flag.publish(np.zeros(1))
         ctx = mp.get_context("spawn")
         self.process = ctx.Process(target=camera_process_main, name="teleop-camera", daemon=True,

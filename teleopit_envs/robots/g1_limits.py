@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import mujoco
 import numpy as np
 
 from teleopit_envs.robots.g1_model import build_kinematic_model
@@ -11,8 +12,6 @@ from teleopit_envs.robots.g1_model import build_kinematic_model
 
 @lru_cache(maxsize=1)
 def _limits_by_name() -> dict[str, tuple[float, float]]:
-    import mujoco
-
     m = build_kinematic_model()
     out = {}
     for j in range(m.njnt):

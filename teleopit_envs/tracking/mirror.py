@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from teleopit_envs.math import quat as qm
@@ -365,8 +366,6 @@ def model_asymmetries(model, tol: float = 1e-9) -> dict[str, float]:
     size), and every site. Returns ``{"<kind> <name>": max abs difference}`` for each entry above ``tol``, each
     pair once (named by its left member or the plane body).
     """
-    import mujoco
-
     out: dict[str, float] = {}
 
     def note(key: str, value: float) -> None:
