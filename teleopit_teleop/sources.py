@@ -35,7 +35,7 @@ import time
 from dataclasses import dataclass
 
 from teleopit_teleop.bridge.client import ClientConfig, HeadsetClient
-from teleopit_teleop.bridge.server import BridgeConfig, BridgeServer
+from teleopit_teleop.bridge.server import BridgeConfig, BridgeEvent, BridgeServer
 from teleopit_teleop.inputs.bvh import DEFAULT_UDP_PORT, BvhReplaySource, BvhUdpSource
 from teleopit_teleop.inputs.source import RawListener, XRSource
 from teleopit_teleop.inputs.xrobotoolkit import XRoboToolkitSource
@@ -83,6 +83,11 @@ def bridge_stats(server: BridgeServer) -> dict[str, float]:
 class ReplaySource(XRSource):
     """A session played at its real rate.
 
+    Over ``tcp`` a failure of the loopback link while playing (the headset stand-in's send timed out
+    because the bridge fell behind on a loaded machine) is not the end of the replay: the stand-in
+    reconnects (the bridge takes the same serial back: ``connected``, or ``reconnected`` if the old link
+    was not seen closed yet) and plays on from the next frame; each is counted (``stats()['link_errors']``) and reported (``replay_link_error`` event).
+
     Args:
         session: What to play.
         loop: Repeat forever (else stop after one pass; ``finished`` becomes set).
@@ -103,6 +108,7 @@ class ReplaySource(XRSource):
         self._thread: threading.Thread | None = None
         self.server: BridgeServer | None = None
         self.client: HeadsetClient | None = None
+        self.link_errors = 0
 
     def start(self) -> None:
         if self.transport == "tcp":
@@ -111,17 +117,41 @@ class ReplaySource(XRSource):
                 on_tracking=self.publish_unity,
                 on_event=self._emit_event,
             )
-            host, port = self.server.start()
-            self.client = HeadsetClient(ClientConfig(host=host, port=port, serial="TELEOPIT-REPLAY"))
-            self.client.connect()
+            self.server.start()
+            self._connect()
         self._thread = threading.Thread(target=self._run, name=f"xr-{self.name}", daemon=True)
         self._thread.start()
+
+    def _connect(self) -> None:
+        assert self.server is not None
+        host, port = self.server.address
+        self.client = HeadsetClient(ClientConfig(host=host, port=port, serial="TELEOPIT-REPLAY"))
+        self.client.connect()
+
+    def _play_tcp(self, frames) -> None:
+        """Play over the loopback link; reconnect and play on after a link failure (class docstring)."""
+        while not self._stop.is_set():
+            try:
+                self.client.play(frames, stop=self._stop)  # type: ignore[union-attr]
+                return  # played out, or stopped
+            except OSError as exc:
+                if self._stop.is_set():
+                    return  # the link went away during stop()
+                self.link_errors += 1
+                self._emit_event(BridgeEvent("replay_link_error", f"{exc!r}; reconnecting", time.monotonic_ns()))
+            self.client.close()  # type: ignore[union-attr]
+            while not self._stop.is_set():
+                try:
+                    self._connect()
+                    break
+                except OSError:
+                    self._stop.wait(0.5)
 
     def _run(self) -> None:
         frames = self.session.timed(loop=self.loop, max_loops=self.max_loops)
         try:
             if self.client is not None:
-                self.client.play(frames, stop=self._stop)
+                self._play_tcp(frames)
             else:
                 start = time.monotonic()
                 for t_s, tracking in frames:
@@ -147,6 +177,7 @@ class ReplaySource(XRSource):
         out = super().stats()
         if self.server is not None:
             out.update(bridge_stats(self.server))
+            out["link_errors"] = self.link_errors
         return out
 
 
