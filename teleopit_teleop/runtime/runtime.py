@@ -78,11 +78,7 @@ class TeleopRuntime:
             self.camera_feed = add_camera(self.robot, c.hand, self.supervisor, self.events)
         self.camera = self.camera_feed.camera if self.camera_feed is not None else None
         self.video = self._add_video() if c.video != "none" else None
-        self.viewer = None
-        if c.viewer != "none":
-            from teleopit_teleop.viewer.worker import add_viewer
-
-            self.viewer = add_viewer(self)
+        self.viewer = self._add_viewer() if c.viewer != "none" else None
         self.supervisor.failure_hooks.append(self.robot.damp)
         self.supervisor.failure_hooks.append(lambda: self.modes.force_damping("critical failure"))
         self.recording: Recording | None = None
@@ -108,6 +104,17 @@ class TeleopRuntime:
         self.camera_feed.hooks.append(vw.sender.offer_frame)
         self.supervisor.add(Worker("video", vw.tick, RATE_HZ, critical=False, setup=vw.setup))
         return vw.sender
+
+    def _add_viewer(self):
+        """The live viewer process and its non-critical ``viewer`` worker (:mod:`teleopit_teleop.viewer.worker`)."""
+        from teleopit_teleop.viewer.process import ViewerConfig, ViewerProcess
+        from teleopit_teleop.viewer.worker import ViewerWorker
+
+        c = self.config
+        viewer = ViewerProcess(self.robot.num_hand_joints, c.hand, ViewerConfig(rate_hz=c.viewer_hz), kind=c.viewer)
+        vw = ViewerWorker(viewer, self.link.out, self.reference_vector, self.events.emit)
+        self.supervisor.add(Worker("viewer", vw.tick, c.viewer_hz, critical=False, setup=vw.setup))
+        return viewer
 
     def reference_vector(self) -> np.ndarray | None:
         """The absolute 50-D reference row now: root pos 3, root quat 4, 29 body, hands, 2 neck."""

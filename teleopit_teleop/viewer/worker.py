@@ -1,44 +1,55 @@
-"""The runtime's ``viewer`` worker: feeds the viewer process, restarted like any non-critical helper.
+"""What the runtime's ``viewer`` worker does: feed the viewer process, given what it needs explicitly.
 
-:func:`add_viewer` registers a non-critical :class:`~teleopit_teleop.runtime.workers.Worker` at
-``TeleopConfig.viewer_hz`` whose tick copies the newest robot measurement and reference row into the
-viewer's shared memory (never blocking: latest-only channels) and raises when the viewer process has
-exited, so the supervisor reports ``worker_failed`` and restarts it (worker setup starts a new
-process) after its back-off. When the viewer is ready its URL goes to stderr and into ``/events``
-(``viewer_ready``), again after each restart.
+:class:`ViewerWorker` holds the :class:`~teleopit_teleop.viewer.process.ViewerProcess`; the runtime runs
+its :meth:`~ViewerWorker.tick` on a non-critical worker at ``TeleopConfig.viewer_hz`` with
+:meth:`~ViewerWorker.setup` on every (re)start. A tick copies the newest robot measurement and
+reference row into the viewer's shared memory (never blocking: latest-only channels) and raises when
+the viewer process has exited, so the supervisor reports ``worker_failed`` and restarts it (setup
+starts a new process) after its back-off. When the viewer is ready its URL goes to stderr and into
+``/events`` (``viewer_ready``), again after each restart.
 """
 
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 
-from teleopit_teleop.runtime.workers import Worker
-from teleopit_teleop.viewer.process import ViewerConfig, ViewerProcess, robot_row
+import numpy as np
+
+from teleopit_teleop.channels import LatestChannel
+from teleopit_teleop.viewer.process import ViewerProcess, robot_row
 
 
-def add_viewer(rt) -> ViewerProcess:
-    """Create the viewer process for ``rt.config.viewer`` (``meshcat``/``mujoco``) and its worker."""
-    c = rt.config
-    viewer = ViewerProcess(rt.robot.num_hand_joints, c.hand, ViewerConfig(rate_hz=c.viewer_hz), kind=c.viewer)
-    announced = {"start": 0}
+class ViewerWorker:
+    """The viewer process and the worker's setup and tick (module docstring).
 
-    def setup() -> None:
-        if not viewer.alive:
-            viewer.start()
+    Args:
+        viewer: The viewer process (started by :meth:`setup` when not alive).
+        robot_state: The robot link's measurements.
+        reference: The reference row now (``None``: none yet).
+        emit: ``emit(kind, detail)`` of the runtime's event log.
+    """
 
-    def tick() -> None:
+    def __init__(self, viewer: ViewerProcess, robot_state: LatestChannel, reference: Callable[[], np.ndarray | None],
+                 emit: Callable[[str, str], None]) -> None:  # fmt: skip
+        self.viewer, self.robot_state, self.reference, self.emit = viewer, robot_state, reference, emit
+        self._announced = 0  # the viewer start whose URL was announced
+
+    def setup(self) -> None:
+        if not self.viewer.alive:
+            self.viewer.start()
+
+    def tick(self) -> None:
+        viewer = self.viewer
         code = viewer.exitcode
         if code is not None:
             raise RuntimeError(f"viewer process exited with code {code}")
-        meas = rt.link.out.latest()
+        meas = self.robot_state.latest()
         if meas is not None:
             viewer.publish_robot(robot_row(meas.value))
-        viewer.publish_reference(rt.reference_vector())
-        if announced["start"] != viewer.starts and viewer.ready():
-            announced["start"] = viewer.starts
+        viewer.publish_reference(self.reference())
+        if self._announced != viewer.starts and viewer.ready():
+            self._announced = viewer.starts
             where = viewer.web_url or "a MuJoCo window"
             print(f"teleop: viewer ({viewer.kind}) at {where}", file=sys.stderr, flush=True)
-            rt.events.emit("viewer_ready", where)
-
-    rt.supervisor.add(Worker("viewer", tick, c.viewer_hz, critical=False, setup=setup))
-    return viewer
+            self.emit("viewer_ready", where)
