@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +97,30 @@ def test_a_checkpoint_that_would_run_code_is_refused(tmp_path, capsys):
     assert main(["--resume", str(evil), "--no-progress"]) == 2
     assert "evil.pt: refused as a checkpoint" in capsys.readouterr().err
     assert not marker.exists()
+
+
+CAMPAIGN = Path(__file__).resolve().parents[2] / "assets" / "policies" / "g1track_campaign" / "checkpoint.pt"
+
+
+@pytest.mark.slow
+def test_the_committed_campaign_checkpoint_resumes(tmp_path, data_root):
+    """One more iteration of the campaign (8 envs x 4 steps): its counters go on, and the new checkpoint has the
+    same keys (the training state a later burst resumes from)."""
+    ck = ppo.load_checkpoint(CAMPAIGN)
+    saved = ppo.cfg_from_dict(ck["cfg"])
+    cfg = dataclasses.replace(
+        saved,
+        num_envs=8,
+        env_threads=1,
+        torch_threads=1,
+        device="cpu",
+        log_dir=str(tmp_path / "run"),
+        ppo=dataclasses.replace(saved.ppo, steps_per_env=4),
+    )
+    row = ppo.train(cfg, resume=CAMPAIGN, max_iterations=ck["iteration"] + 1, progress=False)
+    assert (row["iteration"], row["env_steps"]) == (ck["iteration"] + 1, ck["env_steps"] + 8 * 4)
+    new = ppo.load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    assert sorted(new) == sorted(ck) and sorted(new["rng"]) == sorted(ck["rng"])
+    with open(tmp_path / "run" / "resume_log.csv") as f:
+        logged = {r["field"] for r in csv.DictReader(f)}
+    assert {"num_envs", "ppo.steps_per_env"} <= logged
