@@ -45,6 +45,7 @@ from pathlib import Path
 
 import imageio.v2 as imageio
 import numpy as np
+from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from benchmarks.machine import machine_record, snapshot
@@ -576,13 +577,9 @@ def _mode_table(subsets: dict[str, dict[str, dict]]) -> list[str]:
 
 def plot(path: Path, subsets: dict[str, dict[str, dict]]) -> None:
     """Bars of SR (with the Wilson interval) and survival per subset and policy."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     pols = _policies(subsets)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    fig = Figure(figsize=(11, 4))  # no pyplot: no global backend to choose, nothing to close
+    axes = fig.subplots(1, 2)
     width = 0.8 / max(1, len(pols))
     x = np.arange(len(subsets))
     for j, pol in enumerate(pols):
@@ -601,7 +598,6 @@ def plot(path: Path, subsets: dict[str, dict[str, dict]]) -> None:
         axes[1].legend(fontsize=8, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # ----------------------------------------------------------------------------- the benchmark
