@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from teleopit_agents.errors import TeleopitAgentsError
 from teleopit_agents.safe_load import load_exported_program
 from teleopit_envs.extras import require
 from teleopit_envs.paths import require_data
@@ -26,7 +27,7 @@ from teleopit_envs.tracking import twist2
 from teleopit_envs.tracking.contract import contract_from_export_meta
 
 
-class PolicyFileError(ValueError):
+class PolicyFileError(TeleopitAgentsError, ValueError):
     """A policy file that cannot be read (corrupt, truncated, not the format its suffix says); names the file."""
 
 

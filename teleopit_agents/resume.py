@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from teleopit_agents.config import TrainCfg
+from teleopit_agents.errors import TeleopitAgentsError
 from teleopit_envs.tracking.config import G1TrackCfg
 from teleopit_envs.tracking.observations import CRITIC_DIM, POLICY_DIM
 
@@ -25,7 +26,7 @@ RESUME_LOG = "resume_log.csv"
 IGNORED_FIELDS = ("log_dir",)  # where the run writes, not how it learns
 
 
-class ResumeRefused(ValueError):
+class ResumeRefused(TeleopitAgentsError, ValueError):
     """A resume would load weights into a different network, observation layout or robot."""
 
 

@@ -29,8 +29,10 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import torch
 
+from teleopit_agents.errors import TeleopitAgentsError
 
-class UnsafePolicyFileError(ValueError):
+
+class UnsafePolicyFileError(TeleopitAgentsError, ValueError):
     """A policy or checkpoint file that could run code when loaded (or is not what it claims)."""
 
 

@@ -10,8 +10,10 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
+from teleopit_envs.errors import TeleopitEnvsError
 
-class MissingExtraError(ImportError):
+
+class MissingExtraError(TeleopitEnvsError, ImportError):
     """An optional dependency is not installed; the message names the extra (``pip install -e '.[extra]'``)."""
 
 

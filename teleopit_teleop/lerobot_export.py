@@ -48,6 +48,7 @@ import pyarrow.parquet as pq
 from mcap.reader import make_reader
 
 from teleopit_envs.robots.g1_constants import JOINT_NAMES
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.policy_action import policy_action_chunks
 from teleopit_teleop.recording.topics import CAMERA_NECK, REFERENCE_ACTION, ROBOT_STATE
 
@@ -61,7 +62,7 @@ NECK_NAMES = ("neck_yaw", "neck_pitch")
 ROOT_NAMES = ("root_pos_x", "root_pos_y", "root_pos_z", "root_quat_w", "root_quat_x", "root_quat_y", "root_quat_z")
 
 
-class ExportError(ValueError):
+class ExportError(TeleopitTeleopError, ValueError):
     """A session cannot be exported (names the file and the reason)."""
 
 

@@ -25,12 +25,13 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from teleopit_teleop.bridge.tracking import TrackingError, UnityTracking, encode_tracking, parse_tracking
+from teleopit_teleop.errors import TeleopitTeleopError
 
 FORMAT_NAME = "teleopit-xr-session"
 FORMAT_VERSION = 1
 
 
-class SessionError(ValueError):
+class SessionError(TeleopitTeleopError, ValueError):
     """A session file that cannot be used at all (missing, empty, wrong format)."""
 
 

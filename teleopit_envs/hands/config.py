@@ -27,12 +27,13 @@ from pathlib import Path
 from typing import Any
 
 from teleopit_envs import paths
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.hands.keypoints import FINGER_JOINTS, FINGERS, KEYPOINT_NAMES
 
 HAND_CONFIG_DIR = paths.ASSETS_DIR / "hands"
 
 
-class HandConfigError(ValueError):
+class HandConfigError(TeleopitEnvsError, ValueError):
     """A hand config file is malformed; the message names the file, field and value."""
 
 

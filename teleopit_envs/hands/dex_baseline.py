@@ -44,6 +44,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.hands.keypoints import FINGERS, TIP_INDEX
 from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.model import HandModel, load_hand, mimic_couplings_from_urdf
@@ -56,7 +57,7 @@ L_H_REF = 0.095
 KINDS = ("vector", "dexpilot")
 
 
-class DexUnavailable(RuntimeError):
+class DexUnavailable(TeleopitEnvsError, RuntimeError):
     """dex-retargeting cannot run this hand (no URDF, missing package, unsupported joints)."""
 
 

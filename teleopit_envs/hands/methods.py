@@ -14,6 +14,7 @@ from typing import Protocol
 
 import numpy as np
 
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.model import HandModel
 from teleopit_envs.hands.objective import ObjectiveWeights
@@ -23,7 +24,7 @@ METHODS: tuple[str, ...] = ("ours", "ours-no-dist", "ours-no-frame", "mink", "mi
                             "dex-vector", "dex-pilot", "learned")  # fmt: skip
 
 
-class MethodUnavailable(RuntimeError):
+class MethodUnavailable(TeleopitEnvsError, RuntimeError):
     """A method cannot run here (e.g. an optional dependency is missing)."""
 
 

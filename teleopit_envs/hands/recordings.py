@@ -30,12 +30,13 @@ import numpy as np
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.hands.keypoints import check_keypoints, openxr26_to_mediapipe21
 from teleopit_envs.xr.tracking import XR_RAW_TOPIC, TrackingError, parse_tracking
 from teleopit_envs.xr.unity import unity_to_xr_frame
 
 
-class RecordingError(ValueError):
+class RecordingError(TeleopitEnvsError, ValueError):
     """A recording file cannot be read; the message names the file and the problem."""
 
 

@@ -34,10 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
+from teleopit_envs.errors import TeleopitEnvsError
+
 HANDS = ("right", "left")
 
 
-class VideoError(ValueError):
+class VideoError(TeleopitEnvsError, ValueError):
     """A video cannot be read or holds no usable hand; the message names the file."""
 
 

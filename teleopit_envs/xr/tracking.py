@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from teleopit_envs.errors import TeleopitEnvsError
 from teleopit_envs.xr.skeleton import NUM_BODY_JOINTS, NUM_HAND_JOINTS
 
 POSE7_SIZE = 7
@@ -54,7 +55,7 @@ XR_RAW_TOPIC = "/xr/raw"
 """The MCAP topic on which a teleop session records each headset message (its ``tracking`` field is this payload)."""
 
 
-class TrackingError(ValueError):
+class TrackingError(TeleopitEnvsError, ValueError):
     """A ``Tracking`` payload that cannot be used.
 
     Attributes:

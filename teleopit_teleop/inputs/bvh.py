@@ -65,6 +65,7 @@ from teleopit_envs.body.errors import BodyInputError
 from teleopit_envs.body.frame import HumanFrame
 from teleopit_envs.body.mapping import load_mapping
 from teleopit_envs.math import quat as qm
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.inputs.body import BodySpec, detect_mapping, head_joint_of, torso_joint_of
 from teleopit_teleop.inputs.source import XRSource
 from teleopit_teleop.xr_frame import XRFrame
@@ -273,7 +274,7 @@ class BvhReplaySource(XRSource):
 
 
 # ---------------------------------------------------------------------------------------- UDP
-class DatagramError(ValueError):
+class DatagramError(TeleopitTeleopError, ValueError):
     """A datagram that is dropped; ``reason`` is the counter key."""
 
     def __init__(self, reason: str, message: str) -> None:

@@ -43,13 +43,14 @@ import numpy as np
 
 from teleopit_teleop.bridge.tracking import TrackingError, UnityController, UnityHand, UnityTracking
 from teleopit_teleop.bridge.validate import TrackingValidator
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.inputs.source import XRSource
 from teleopit_teleop.skeleton import NUM_BODY_JOINTS, NUM_HAND_JOINTS
 
 SDK_MODULE = "xrobotoolkit_sdk"
 
 
-class XRoboToolkitError(ValueError):
+class XRoboToolkitError(TeleopitTeleopError, ValueError):
     """The SDK is missing or cannot start; the message says what to do."""
 
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from teleopit_teleop.channels import FreshnessConfig
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.runtime.modes import Mode
 from teleopit_teleop.runtime.safety import SafetyConfig
 
@@ -55,7 +56,7 @@ def limit_threads() -> None:
         pass
 
 
-class TeleopError(RuntimeError):
+class TeleopError(TeleopitTeleopError, RuntimeError):
     """The runtime cannot start (missing policy, bad option); the message says what to do."""
 
 

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.shm_channel import ShmLatestArray
 
 HEARTBEAT_PERIOD_S = 0.1
@@ -30,11 +31,11 @@ STARTUP_GRACE_S = 60.0
 """From a start to its first beat the child has this long (imports, models) before it counts as stalled."""
 
 
-class ChildDied(RuntimeError):
+class ChildDied(TeleopitTeleopError, RuntimeError):
     """The child process exited."""
 
 
-class ChildStalled(RuntimeError):
+class ChildStalled(TeleopitTeleopError, RuntimeError):
     """The child process stopped beating; it has been killed."""
 
 

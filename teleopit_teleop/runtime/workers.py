@@ -32,16 +32,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.runtime.heartbeat import HEARTBEAT_PERIOD_S, STALL_PERIODS
 
 SWITCH_INTERVAL_S = 0.0005
 
 
-class WorkerKilled(RuntimeError):
+class WorkerKilled(TeleopitTeleopError, RuntimeError):
     """Raised inside a worker by :meth:`Worker.kill`."""
 
 
-class WorkerStalled(RuntimeError):
+class WorkerStalled(TeleopitTeleopError, RuntimeError):
     """A worker's tick did not start for :attr:`Worker.stall_s` (its failure, reported by the supervisor)."""
 
 

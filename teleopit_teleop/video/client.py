@@ -22,8 +22,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+from teleopit_teleop.errors import TeleopitTeleopError
 
-class SignallingError(RuntimeError):
+
+class SignallingError(TeleopitTeleopError, RuntimeError):
     """The host refused the offer (the message carries its HTTP status and reason)."""
 
 

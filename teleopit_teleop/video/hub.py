@@ -16,8 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from teleopit_teleop.errors import TeleopitTeleopError
 
-class FrameError(ValueError):
+
+class FrameError(TeleopitTeleopError, ValueError):
     """A frame that cannot be sent (not JPEG, wrong shape or dtype)."""
 
 

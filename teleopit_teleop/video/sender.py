@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.video.hub import FrameHub
 from teleopit_teleop.video.ice import drop_mdns_candidates, restrict_host_addresses
 
@@ -92,7 +93,7 @@ class VideoConfig:
             raise ValueError(f"VideoConfig.max_peers must be >= 1, got {self.max_peers}")
 
 
-class OfferError(ValueError):
+class OfferError(TeleopitTeleopError, ValueError):
     """A rejected offer request; ``status`` is the HTTP status returned."""
 
     def __init__(self, status: int, reason: str, message: str) -> None:

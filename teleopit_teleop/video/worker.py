@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.video import aiortc_available
 from teleopit_teleop.video.control import BridgeCameraControl
 from teleopit_teleop.video.sender import VideoConfig, WebRTCVideoSender
@@ -25,7 +26,7 @@ RATE_HZ = 10.0
 """The video worker's rate."""
 
 
-class VideoUnavailable(ValueError):
+class VideoUnavailable(TeleopitTeleopError, ValueError):
     """The video sender cannot run here (aiortc missing); the message says why."""
 
 

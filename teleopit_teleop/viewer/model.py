@@ -24,11 +24,12 @@ from teleopit_envs.hands.model import load_hand
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_model import G1Indices
 from teleopit_envs.robots.g1_teleop import HAND_SIDES, NECK_JOINTS, build_teleop_spec
+from teleopit_teleop.errors import TeleopitTeleopError
 
 ROOT_DIM = 7
 
 
-class ViewerModelError(ValueError):
+class ViewerModelError(TeleopitTeleopError, ValueError):
     """A state row does not fit the viewer model."""
 
 

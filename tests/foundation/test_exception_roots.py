@@ -4,8 +4,7 @@
 
 Read from the source (ast), so no optional dependency is imported: a class is an exception class when a base
 is named ``*Error``/``*Exception`` (built-in or the package's) or is another exception class of the package;
-it complies when a base is the root or a complying class of the same package. ``PENDING`` lists the classes
-in files other work has open; an entry that complies fails too (remove it).
+it complies when a base is the root or a complying class of the same package. There is no allow-list.
 """
 
 from __future__ import annotations
@@ -17,34 +16,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 ROOTS = {"teleopit_envs": "TeleopitEnvsError", "teleopit_agents": "TeleopitAgentsError", "teleopit_teleop": "TeleopitTeleopError"}
-
-#: package:Class still to derive from its package's root (one base to add in each; by name, wherever it moves).
-PENDING = {
-    "teleopit_envs:MissingExtraError",
-    "teleopit_envs:HandConfigError",
-    "teleopit_envs:DexUnavailable",
-    "teleopit_envs:MethodUnavailable",
-    "teleopit_envs:RecordingError",
-    "teleopit_envs:VideoError",
-    "teleopit_envs:TrackingError",
-    "teleopit_agents:PolicyFileError",
-    "teleopit_agents:ResumeRefused",
-    "teleopit_agents:UnsafePolicyFileError",
-    "teleopit_teleop:DatagramError",
-    "teleopit_teleop:XRoboToolkitError",
-    "teleopit_teleop:ExportError",
-    "teleopit_teleop:TeleopError",
-    "teleopit_teleop:ChildDied",
-    "teleopit_teleop:ChildStalled",
-    "teleopit_teleop:WorkerKilled",
-    "teleopit_teleop:WorkerStalled",
-    "teleopit_teleop:SessionError",
-    "teleopit_teleop:SignallingError",
-    "teleopit_teleop:FrameError",
-    "teleopit_teleop:OfferError",
-    "teleopit_teleop:VideoUnavailable",
-    "teleopit_teleop:ViewerModelError",
-}
 
 
 def _base_name(node: ast.expr) -> str:
@@ -82,11 +53,8 @@ def exception_classes(package: str) -> dict[str, bool]:
 def test_every_exception_derives_from_its_package_root(package):
     found = exception_classes(package)
     assert found, package
-    pending = {f"{package}:{k.split(':')[1]}": ok for k, ok in found.items()}
-    missing = sorted(k for k, ok in found.items() if not ok and f"{package}:{k.split(':')[1]}" not in PENDING)
+    missing = sorted(k for k, ok in found.items() if not ok)
     assert not missing, f"exceptions of {package} not under {ROOTS[package]}: {missing}"
-    stale = sorted(k for k in PENDING if pending.get(k, False))
-    assert not stale, f"PENDING entries that now comply (remove them): {stale}"
 
 
 def test_the_roots_keep_the_builtin_bases():
@@ -111,3 +79,46 @@ def test_the_roots_keep_the_builtin_bases():
     assert issubclass(RobotBackendError, TeleopitTeleopError) and issubclass(RobotBackendError, RuntimeError)
     err = pickle.loads(pickle.dumps(DataNotFoundError("no data")))  # crosses processes as before
     assert type(err) is DataNotFoundError and str(err) == "no data"
+
+
+#: module:Class -> the built-in base it had before its root was added (still a base).
+MOVED = {
+    "teleopit_envs.extras:MissingExtraError": ImportError,
+    "teleopit_envs.hands.config:HandConfigError": ValueError,
+    "teleopit_envs.hands.dex_baseline:DexUnavailable": RuntimeError,
+    "teleopit_envs.hands.methods:MethodUnavailable": RuntimeError,
+    "teleopit_envs.hands.recordings:RecordingError": ValueError,
+    "teleopit_envs.hands.video:VideoError": ValueError,
+    "teleopit_envs.xr.tracking:TrackingError": ValueError,
+    "teleopit_agents.policy:PolicyFileError": ValueError,
+    "teleopit_agents.resume:ResumeRefused": ValueError,
+    "teleopit_agents.safe_load:UnsafePolicyFileError": ValueError,
+    "teleopit_teleop.inputs.bvh:DatagramError": ValueError,
+    "teleopit_teleop.inputs.xrobotoolkit:XRoboToolkitError": ValueError,
+    "teleopit_teleop.lerobot_export:ExportError": ValueError,
+    "teleopit_teleop.runtime.config:TeleopError": RuntimeError,
+    "teleopit_teleop.runtime.heartbeat:ChildDied": RuntimeError,
+    "teleopit_teleop.runtime.heartbeat:ChildStalled": RuntimeError,
+    "teleopit_teleop.runtime.workers:WorkerKilled": RuntimeError,
+    "teleopit_teleop.runtime.workers:WorkerStalled": RuntimeError,
+    "teleopit_teleop.session:SessionError": ValueError,
+    "teleopit_teleop.video.client:SignallingError": RuntimeError,
+    "teleopit_teleop.video.hub:FrameError": ValueError,
+    "teleopit_teleop.video.sender:OfferError": ValueError,
+    "teleopit_teleop.video.worker:VideoUnavailable": ValueError,
+    "teleopit_teleop.viewer.model:ViewerModelError": ValueError,
+}
+
+
+@pytest.mark.parametrize("name", sorted(MOVED))
+def test_moved_classes_keep_their_builtin_base(name):
+    import importlib
+
+    module, cls_name = name.split(":")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:  # a module of an optional extra that is not installed here
+        pytest.skip(f"{module}: {exc}")
+    cls = getattr(mod, cls_name)
+    root = importlib.import_module(f"{module.split('.')[0]}.errors")
+    assert issubclass(cls, getattr(root, ROOTS[module.split(".")[0]])) and issubclass(cls, MOVED[name])
