@@ -51,7 +51,7 @@ def xr_frame_to_human(frame: object) -> HumanFrame | None:
     Returns ``None`` when the frame carries no body. The joints are the SMPL 24 unless the frame
     names others in ``body_joint_names`` (a BVH skeleton from a mocap source).
     """
-    body_pos = getattr(frame, "body_pos_w", None)
+    body_pos = getattr(frame, "body_joint_pos_w", None)
     body_quat = getattr(frame, "body_quat_w", None)
     if body_pos is None or body_quat is None:
         return None

@@ -53,7 +53,7 @@ class XRFrame:
             :mod:`teleopit_teleop.bridge.clock` relates it to the host), or the replay's clock.
         head_pos_w: ``(3,)`` headset position, or ``None`` when not tracked.
         head_quat_w: ``(4,)`` headset orientation, or ``None``.
-        body_pos_w: ``(J, 3)`` joint positions, or ``None``: the 24 SMPL-order joints of the PICO
+        body_joint_pos_w: ``(J, 3)`` the operator's (human) joint positions, or ``None``: the 24 SMPL-order joints of the PICO
             body unless ``body_joint_names`` names others (a BVH skeleton).
         body_quat_w: ``(J, 4)`` global joint orientations, same order, or ``None``.
         left_hand: Left hand or ``None``.
@@ -68,7 +68,7 @@ class XRFrame:
     timestamp_ns: int
     head_pos_w: np.ndarray | None = None
     head_quat_w: np.ndarray | None = None
-    body_pos_w: np.ndarray | None = None
+    body_joint_pos_w: np.ndarray | None = None
     body_quat_w: np.ndarray | None = None
     left_hand: HandFrame | None = None
     right_hand: HandFrame | None = None

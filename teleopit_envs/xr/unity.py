@@ -125,7 +125,7 @@ def unity_to_xr_frame(tracking: UnityTracking) -> XRFrame:
         timestamp_ns=int(tracking.timestamp_ns),
         head_pos_w=head_pos,
         head_quat_w=head_quat,
-        body_pos_w=body_pos,
+        body_joint_pos_w=body_pos,
         body_quat_w=body_quat,
         left_hand=_hand(tracking.left_hand),
         right_hand=_hand(tracking.right_hand),

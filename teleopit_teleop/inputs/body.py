@@ -2,7 +2,7 @@
 
 A source declares a :class:`BodySpec` (``XRSource.body_spec``): the body mapping
 (``assets/body/*.toml``) that drives the G1 from its joints, the joint names of its
-``XRFrame.body_pos_w`` rows, the skeleton's rest pose (calibration) and, when the source knows it,
+``XRFrame.body_joint_pos_w`` rows, the skeleton's rest pose (calibration) and, when the source knows it,
 the actor's height. The PICO headset (and its replays) carry the SMPL 24 with ``pico_smpl``; a BVH
 source carries its file's hierarchy with the mapping whose joints it has (``xsens``, ``lafan1``).
 
@@ -44,7 +44,7 @@ class BodySpec:
 
     Attributes:
         mapping: body mapping, a name in ``assets/body`` or a ``.toml`` path.
-        joint_names: the ``J`` joints of ``XRFrame.body_pos_w`` / ``body_quat_w``, in order.
+        joint_names: the ``J`` joints of ``XRFrame.body_joint_pos_w`` / ``body_quat_w``, in order.
         rest: the skeleton's rest pose (all local rotations zero for BVH), for calibration.
         human_height: the actor's height (m) when the source knows it (a BVH rest pose), else ``None``.
         torso_joint: joint whose orientation the view compares the head with.

@@ -127,7 +127,7 @@ class BvhSkeleton:
             timestamp_ns=int(timestamp_ns),
             head_pos_w=pos_w[h] if h >= 0 else None,
             head_quat_w=quat_w[h] if h >= 0 else None,
-            body_pos_w=pos_w,
+            body_joint_pos_w=pos_w,
             body_quat_w=quat_w,
             body_joint_names=self.spec.joint_names,
         )

@@ -202,10 +202,10 @@ def test_conversion_keeps_the_active_sections():
     f = unity_to_xr_frame(parse_tracking(_value("left_hand_out_of_view", "object")))
     assert f.left_hand is None and f.right_hand is not None and f.right_hand.is_active
     np.testing.assert_allclose(f.head_pos_w, [0.05, 0.1, 1.62], atol=1e-9)  # Unity (x, y, z) -> (x, -z, y)
-    assert f.left_controller.primary_button and f.body_pos_w is None
+    assert f.left_controller.primary_button and f.body_joint_pos_w is None
     f = unity_to_xr_frame(parse_tracking(_value("body_with_signal", "string")))
-    assert f.body_pos_w.shape == (24, 3)
-    np.testing.assert_allclose(f.body_pos_w[0], [-0.02, 0.08, 0.95 - 0.36], atol=1e-9)
+    assert f.body_joint_pos_w.shape == (24, 3)
+    np.testing.assert_allclose(f.body_joint_pos_w[0], [-0.02, 0.08, 0.95 - 0.36], atol=1e-9)
 
 
 def test_a_tracking_message_fits_far_under_the_host_payload_limit():
@@ -246,6 +246,6 @@ def test_every_shape_over_the_bridge_reaches_the_source_with_absent_sections_cou
         assert src.stats()["absent_left_hand"] == 4
         assert _wait(lambda: src.channel.published == n)
         frame = src.latest().value  # the last case (editor mock): every family
-        assert frame.body_pos_w is not None and frame.left_hand is not None and frame.head_pos_w is not None
+        assert frame.body_joint_pos_w is not None and frame.left_hand is not None and frame.head_pos_w is not None
     finally:
         src.stop()

@@ -176,15 +176,15 @@ def test_replay_plays_at_file_rate_with_fk_of_the_file(tiny):
     np.testing.assert_allclose(arrive, ks / FPS, atol=0.03)  # host arrival at the file's rate, within 30 ms
     motion = load_bvh(path, "y", 0.01)  # the body package's own (whole-file) FK, Z up, metres
     for k, (frame, _) in zip(ks, got):
-        np.testing.assert_allclose(frame.body_pos_w, motion.joint_pos_w[k], atol=1e-12)
+        np.testing.assert_allclose(frame.body_joint_pos_w, motion.joint_pos_w[k], atol=1e-12)
         dots = np.abs(np.sum(frame.body_quat_w * motion.joint_quat_w[k], axis=-1))
         np.testing.assert_allclose(dots, 1.0, atol=1e-12)
         np.testing.assert_allclose(frame.head_quat_w, frame.body_quat_w[2])
         assert frame.body_joint_names == ("Hips", "Chest", "Head") and frame.left_hand is None
-        assert not frame.body_pos_w.flags.writeable
+        assert not frame.body_joint_pos_w.flags.writeable
     # the root channel text itself, by hand: Xposition k cm, Yposition 90 cm -> (0.01 k, 0, 0.9) m
     k, frame = ks[-1], got[-1][0]
-    np.testing.assert_allclose(frame.body_pos_w[0], [0.01 * k, 0.0, 0.9], atol=1e-12)
+    np.testing.assert_allclose(frame.body_joint_pos_w[0], [0.01 * k, 0.0, 0.9], atol=1e-12)
 
 
 def test_replay_loops_with_increasing_timestamps(tiny):
@@ -199,7 +199,7 @@ def test_replay_loops_with_increasing_timestamps(tiny):
     ks = np.rint((np.array(stamps) - stamps[0]) * FPS / 1e9).astype(int)  # global frame index from the replay clock
     assert ks[-1] == 2 * len(rows) - 1
     for k, (frame, _) in zip(ks, got):  # pass 2 repeats pass 1
-        np.testing.assert_array_equal(frame.body_pos_w, src.joint_pos_w[k % len(rows)])
+        np.testing.assert_array_equal(frame.body_joint_pos_w, src.joint_pos_w[k % len(rows)])
 
 
 def test_make_source_bvh_specs(tiny, tmp_path):
@@ -243,7 +243,7 @@ def test_udp_frames_arrive_identical(tiny):
     assert src.stats()["headers"] == 1 and not src.dropped
     replay = BvhReplaySource(path, mapping)
     for k, (frame, _) in enumerate(got):
-        np.testing.assert_array_equal(frame.body_pos_w, replay.joint_pos_w[k])
+        np.testing.assert_array_equal(frame.body_joint_pos_w, replay.joint_pos_w[k])
         np.testing.assert_array_equal(frame.body_quat_w, replay.joint_quat_w[k])
     assert got[0][0].body_joint_names == ("Hips", "Chest", "Head")
 
@@ -292,7 +292,7 @@ def test_udp_bad_datagrams_are_dropped_and_counted(tiny):
     assert st["headers"] == 2 and st["restarts"] == 1 and "line" in src.last_header_error
     want = BvhReplaySource(path, mapping).joint_pos_w[3]
     for frame, _ in got:
-        np.testing.assert_array_equal(frame.body_pos_w, want)
+        np.testing.assert_array_equal(frame.body_joint_pos_w, want)
 
 
 def test_udp_avatar_filter_and_header_file(tiny):

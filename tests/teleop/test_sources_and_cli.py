@@ -32,7 +32,7 @@ def test_replay_source_plays_at_real_rate(tiny_session, transport):
         assert wait_for(lambda: src.channel.published == len(short_session.frames))
     assert elapsed == pytest.approx(short_session.duration_s, abs=0.25)
     frame = src.latest().value
-    assert frame.body_pos_w.shape == (24, 3) and frame.right_hand.joint_pos_w.shape == (26, 3)
+    assert frame.body_joint_pos_w.shape == (24, 3) and frame.right_hand.joint_pos_w.shape == (26, 3)
     if transport == "tcp":
         assert src.server is not None and src.server.address[0] == "127.0.0.1"
         assert not src.server.discovery_running

@@ -17,14 +17,14 @@ def test_shapes_rate_and_units(builtin_session):
     s = builtin_session
     assert s.rate_hz == 72.0 and len(s.frames) == 1440
     f = unity_to_xr_frame(s.frames[0])
-    assert f.body_pos_w.shape == (24, 3) and f.body_quat_w.shape == (24, 4)
+    assert f.body_joint_pos_w.shape == (24, 3) and f.body_quat_w.shape == (24, 4)
     assert f.left_hand.joint_pos_w.shape == (26, 3) and f.right_hand.is_active
     assert f.left_controller is not None
 
 
 def test_plausible_standing_human(builtin_session):
     frames = frames_of(builtin_session)[::12]
-    pos = np.stack([f.body_pos_w for f in frames])  # (T, 24, 3)
+    pos = np.stack([f.body_joint_pos_w for f in frames])  # (T, 24, 3)
     bones = np.linalg.norm(pos[:, 1:] - pos[:, list(SMPL_PARENTS[1:])], axis=-1)
     np.testing.assert_allclose(bones, np.broadcast_to(bones[0], bones.shape), atol=1e-5)  # rigid bones
     head_z = pos[:, BODY_INDEX["head"], 2]
@@ -47,10 +47,10 @@ def test_head_pose_matches_head_joint_orientation(builtin_session):
 
 
 def test_loops_seamlessly(builtin_session):
-    first = unity_to_xr_frame(builtin_session.frames[0]).body_pos_w
-    last = unity_to_xr_frame(builtin_session.frames[-1]).body_pos_w
+    first = unity_to_xr_frame(builtin_session.frames[0]).body_joint_pos_w
+    last = unity_to_xr_frame(builtin_session.frames[-1]).body_joint_pos_w
     step = np.abs(last - first).max()
-    inner = np.abs(unity_to_xr_frame(builtin_session.frames[1]).body_pos_w - first).max()
+    inner = np.abs(unity_to_xr_frame(builtin_session.frames[1]).body_joint_pos_w - first).max()
     assert step < 5 * inner + 1e-3
 
 

@@ -79,8 +79,8 @@ def test_constructed_frame_converts():
     # Headset forward (Unity -Z) maps to +Y, then yaw 45 deg left: (-sin45, cos45, 0).
     fwd = qm.apply(frame.head_quat_w, np.array([0.0, 1.0, 0.0]))
     np.testing.assert_allclose(fwd, [-math.sqrt(0.5), math.sqrt(0.5), 0.0], atol=1e-12)
-    assert frame.body_pos_w.shape == (24, 3) and frame.body_quat_w.shape == (24, 4)
-    np.testing.assert_allclose(frame.body_pos_w[4], [0.0, 0.1, 0.94])
+    assert frame.body_joint_pos_w.shape == (24, 3) and frame.body_quat_w.shape == (24, 4)
+    np.testing.assert_allclose(frame.body_joint_pos_w[4], [0.0, 0.1, 0.94])
     assert frame.left_hand.is_active and frame.right_hand is None  # isActive 0: an absent hand
     assert frame.left_hand.joint_pos_w.shape == (26, 3)
     np.testing.assert_allclose(frame.left_hand.joint_pos_w[3], [0.2, -0.03, 1.0])
@@ -89,7 +89,7 @@ def test_constructed_frame_converts():
     assert lc.axis_click and lc.primary_button and not lc.menu_button
     np.testing.assert_allclose(lc.pos_w, [-0.2, 0.2, 1.0])
     assert frame.right_controller.trigger == 1.0
-    assert not frame.body_pos_w.flags.writeable
+    assert not frame.body_joint_pos_w.flags.writeable
 
 
 def test_rotation_conjugation_matches_matrix_form():
@@ -174,7 +174,7 @@ def test_zero_quaternions_mark_parts_untracked():
     obj["Body"]["joints"][5]["p"] = "0,0,0,0,0,0,0"
     obj["Hand"]["leftHand"]["HandJointLocations"][7]["p"] = "0,0,0,0,0,0,0"
     frame = unity_to_xr_frame(parse_tracking(obj))
-    assert frame.head_pos_w is None and frame.body_pos_w is None
+    assert frame.head_pos_w is None and frame.body_joint_pos_w is None
     assert frame.left_hand is not None and not frame.left_hand.is_active
     np.testing.assert_allclose(np.linalg.norm(frame.left_hand.joint_quat_w, axis=-1), 1.0)
 

@@ -107,7 +107,7 @@ def test_conversion_of_a_constructed_pose(sdk):
     assert f.left_hand.is_active and f.left_hand.joint_pos_w.shape == (26, 3)
     np.testing.assert_allclose(f.left_hand.joint_pos_w[5], [0.05, 0.0, 0.0])
     assert not f.right_hand.is_active  # quality 0 and zero-norm quaternions: inactive, not dropped
-    assert f.body_pos_w is None  # body tracking not available
+    assert f.body_joint_pos_w is None  # body tracking not available
 
 
 def test_body_inactive_hand_and_untracked_head(sdk):
@@ -120,7 +120,7 @@ def test_body_inactive_hand_and_untracked_head(sdk):
     sdk.head = [0.0] * 7  # before tracking starts the SDK reports zeros
     assert src.poll_once()
     f = src.latest().value
-    np.testing.assert_allclose(f.body_pos_w[:, 2], np.arange(24) * 0.05)
+    np.testing.assert_allclose(f.body_joint_pos_w[:, 2], np.arange(24) * 0.05)
     np.testing.assert_allclose(f.body_quat_w, np.tile([1.0, 0, 0, 0], (24, 1)))
     assert f.head_pos_w is None and f.head_quat_w is None
     assert not f.left_hand.is_active and not f.right_hand.is_active
