@@ -103,7 +103,8 @@ class _PacedConsumer:
 
 
 class HandLoop(_PacedConsumer):
-    """Both hands: OpenXR 26 -> MediaPipe 21 -> wrist frame (left mirrored) -> SLSQP -> driver."""
+    """Both hands on a thread: OpenXR 26 -> MediaPipe 21 -> wrist frame -> SLSQP on each side's model
+    (:func:`teleopit_envs.hands.sides.side_hands`, as :mod:`.hand_process`) -> driver."""
 
     def __init__(self, xr: LatestChannel[XRFrame], driver, hand: str, stats: LoopStats, events: EventLog,
                  rate_hz: float = 60.0, max_iter: int = 12) -> None:  # fmt: skip
@@ -120,13 +121,15 @@ class HandLoop(_PacedConsumer):
     def setup(self) -> None:
         """(Re)build the retargeters (on every worker start)."""
         from teleopit_envs.hands import SlsqpRetargeter, SolverSettings
+        from teleopit_envs.hands.sides import side_hands
 
         if self.driver.num_joints == 0:
             self.retargeters = []
             return
         try:
             settings = SolverSettings(max_iter=self.max_iter, output_ema=0.92)
-            self.retargeters = [SlsqpRetargeter(self.hand, settings=settings) for _ in range(2)]
+            # left model, right model (the configured hand's mirror on the left wrist), as the hand process does
+            self.retargeters = [SlsqpRetargeter(h, settings=settings) for h in side_hands(self.hand)]
         except Exception as exc:  # noqa: BLE001 - missing hand model files: hold the open pose
             self.retargeters = []
             self.events.emit("hands_unavailable", f"{self.hand}: {exc}")

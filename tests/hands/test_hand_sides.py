@@ -3,7 +3,8 @@
 Independent answers: the mirrored left L6's fingertips at its solution are the right L6's at the
 right solution with z negated (the two models' canonical frames are mirror images); the left
 model fed the left hand as it is gives the joint angles the right model gives for the mirrored
-hand (the previous runtime path), and a pair of right models (the thread loop's) still mirrors.
+hand (the previous runtime path), a pair of right models still mirrors, and the thread loop
+(``runtime.loops.HandLoop``) builds the same side models as the hand process.
 """
 
 from __future__ import annotations
@@ -74,3 +75,27 @@ def test_two_right_models_still_mirror_the_left_hand(sides):
     q_pair = retarget_row(_row(left_world, right_world), [SlsqpRetargeter(h) for h in sides], np.zeros(12))
     q_rr = retarget_row(_row(left_world, right_world), [SlsqpRetargeter(sides[1]) for _ in range(2)], np.zeros(12))
     np.testing.assert_allclose(q_pair, q_rr, atol=1e-6)
+
+
+def test_thread_hand_loop_builds_the_side_models(sides):
+    """``HandLoop`` (``hands_process=False``) retargets the left hand on the left model, as the process does."""
+    from types import SimpleNamespace
+
+    from teleopit_teleop.channels import LatestChannel
+    from teleopit_teleop.runtime.loops import HandLoop
+
+    events = []
+    driver = SimpleNamespace(num_joints=12, open_pose=lambda: np.zeros(12))
+    loop = HandLoop(LatestChannel("xr/hands"), driver, HAND, None, SimpleNamespace(emit=lambda *a: events.append(a)))
+    loop.setup()
+    assert not events
+    assert [(r.hand.name, r.hand.config.side) for r in loop.retargeters] == [(s.name, s.config.side) for s in sides]
+    rot = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))[0]
+    rot *= np.sign(np.linalg.det(rot))
+    right_world = pinch_pose("ring") @ rot.T + np.array([0.2, 0.1, 1.0])
+    row = _row(mirror_left_to_right(right_world), right_world)
+    from teleopit_teleop.runtime.hand_process import retarget_row
+
+    q_loop = retarget_row(row, loop.retargeters, np.zeros(12))
+    q_process = retarget_row(row, [SlsqpRetargeter(h, settings=loop.retargeters[0].settings) for h in sides], np.zeros(12))
+    np.testing.assert_allclose(q_loop, q_process, atol=1e-9)

@@ -1,7 +1,8 @@
 """The hand benchmark reads a recorded teleop session (``.mcap``, topic ``/xr/raw``).
 
 The session is recorded with the runtime's own recorder path (``McapRecorder`` driven by a
-``RecordingLoop`` whose ``/xr/raw`` tap builds messages as ``Runtime._tap_xr`` does) from the
+``RecordingLoop`` whose ``/xr/raw`` tap builds messages as
+``teleopit_teleop/runtime/taps.py RawTap.take_msg`` does) from the
 built-in synthetic operator. Ground truth is independent of the loader's conversion chain: the
 synthetic operator places OpenXR joint 1 (the wrist) exactly at the SMPL wrist joint of its body
 (``synthetic.body_fk``, project frame, Z up), and the other keypoints are checked against the
@@ -51,7 +52,7 @@ def _record(path, messages, topics=T.TOPICS):
 
 
 def _xr_messages(session):
-    """What ``Runtime._tap_xr`` records: ``xr_raw_msg(now, encode_tracking(tracking), tracking.timestamp_ns)``."""
+    """What ``RawTap.take_msg`` (``teleopit_teleop/runtime/taps.py``) records: ``xr_raw_msg(now, encode_tracking(tracking), tracking.timestamp_ns)``."""
     out = []
     for t, frame in zip(session.times_s, session.frames):
         stamp = T0_NS + round(t * 1e9)
