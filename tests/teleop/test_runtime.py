@@ -276,9 +276,11 @@ def test_missing_hand_models_hold_the_open_pose(short_session, monkeypatch):
         raise FileNotFoundError("no hand model files")
 
     import teleopit_envs.hands.retargeter as hr
+    import teleopit_envs.hands.sides as hs
 
     monkeypatch.setattr(hm, "load_hand", missing)
     monkeypatch.setattr(hr, "load_hand", missing)
+    monkeypatch.setattr(hs, "load_hand", missing)  # the thread loop's side_hands
     rt, _robot = _runtime(short_session, hands_process=True)
     assert rt.hand_process is None  # falls back to the thread loop
     assert _run_for(rt, 1.5) == 0
