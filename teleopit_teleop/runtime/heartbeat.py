@@ -1,6 +1,6 @@
 """Heartbeats of the runtime's child processes, and what a stalled child gets: killed, then restarted like a dead one.
 
-A child (the hand retargeter, the neck-camera renderer) calls :meth:`HeartbeatWriter.beat` on every
+A child (the hand retargeter, the neck-camera renderer, the viewer) calls :meth:`HeartbeatWriter.beat` on every
 pass of its loop, whether or not it had input; the beat is the child's monotonic clock written into a
 shared-memory channel (``CLOCK_MONOTONIC`` is one clock for all processes of the machine). The
 parent's worker calls :func:`check_child` on every tick: a child that exited raises
@@ -122,7 +122,7 @@ def check_child(name: str, process, heartbeat: Heartbeat, emit) -> None:
     """Raise :class:`ChildDied` for an exited child; report, kill and raise :class:`ChildStalled` for a silent one.
 
     Args:
-        name: The child's name in events (``hands``, ``camera``).
+        name: The child's name in events (``hands``, ``camera``, ``viewer``).
         process: Its ``multiprocessing.Process`` (``None``: not started, nothing to check).
         heartbeat: Its heartbeat.
         emit: ``emit(kind, detail)`` of the runtime's event log.

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from teleopit_teleop.runtime.heartbeat import HeartbeatWriter
 from teleopit_teleop.shm_channel import ShmLatestArray
 from teleopit_teleop.viewer.status import EXIT_BAD_ROWS, FAILED, STATUS_DIM, S, mark_ready, mark_update
 
@@ -34,7 +35,7 @@ def display_error() -> str | None:
 
 
 def mujoco_viewer_main(robot_name: str, ref_name: str, status_name: str, stop_name: str, hand: str | None,
-                       num_hand_joints: int, config, parent_pid: int) -> None:  # fmt: skip
+                       num_hand_joints: int, config, parent_pid: int, beat_name: str) -> None:  # fmt: skip
     """Child entry point (see the module docstring)."""
     os.environ.pop("MUJOCO_GL", None)  # the window uses GLFW; an inherited MUJOCO_GL=egl is for offscreen rendering
     # mujoco (and the modules that import it) only now: the GL backend is chosen at its import
@@ -44,6 +45,7 @@ def mujoco_viewer_main(robot_name: str, ref_name: str, status_name: str, stop_na
     from teleopit_teleop.viewer.model import RowToQpos, build_viewer_model, row_dim
     from teleopit_teleop.viewer.scene import REFERENCE_OPACITY
 
+    heartbeat = HeartbeatWriter(beat_name)
     status_ch = ShmLatestArray((STATUS_DIM,), name=status_name)
     stop_ch = ShmLatestArray((1,), name=stop_name)
     status = np.zeros(STATUS_DIM)
@@ -70,6 +72,7 @@ def mujoco_viewer_main(robot_name: str, ref_name: str, status_name: str, stop_na
     rgba = np.array([1.0, 0.5, 0.05, REFERENCE_OPACITY], dtype=np.float32)
     try:
         while handle.is_running():
+            heartbeat.beat()
             stop = stop_ch.read()
             if (stop is not None and stop.value[0] > 0) or os.getppid() != parent_pid:
                 break
@@ -95,5 +98,5 @@ def mujoco_viewer_main(robot_name: str, ref_name: str, status_name: str, stop_na
         for t in threading.enumerate():  # the window's thread: let it tear GLFW down before the interpreter exits
             if t is not threading.main_thread():
                 t.join(3.0)
-        for ch in (robot_ch, ref_ch, status_ch, stop_ch):
+        for ch in (robot_ch, ref_ch, status_ch, stop_ch, heartbeat.channel):
             ch.close()

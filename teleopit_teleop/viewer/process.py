@@ -12,6 +12,11 @@ newest rows into ``set_transform`` commands for the bodies that moved. While a b
 its socket the frame is skipped (latest-only: the next frame carries the newest pose; counted). The
 child stops when its stop flag is set or its parent died (checked every 0.1 s); both servers close
 with it, and a killed child takes its sockets with it (no separate server process exists).
+
+The child beats a heartbeat (:mod:`teleopit_teleop.runtime.heartbeat`) on every pass of its loop, the
+skipped frames of a backlogged browser included, and from its stop watcher (every 0.1 s); the
+``viewer`` worker checks it on every tick (:func:`~teleopit_teleop.runtime.heartbeat.check_child`): a
+child silent for 3 s (60 s before its first beat) is reported (``child_stalled``), killed and restarted.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import time
 import numpy as np
 from tornado.ioloop import PeriodicCallback
 
+from teleopit_teleop.runtime.heartbeat import HEARTBEAT_PERIOD_S, Heartbeat, HeartbeatWriter
 from teleopit_teleop.shm_channel import ShmLatestArray, stop_child
 from teleopit_teleop.viewer.config import ViewerConfig
 from teleopit_teleop.viewer.model import build_viewer_model, row_dim
@@ -48,10 +54,11 @@ def robot_row(meas) -> np.ndarray:
 
 
 def viewer_process_main(robot_name: str, ref_name: str, status_name: str, stop_name: str, hand: str | None,
-                        num_hand_joints: int, config: ViewerConfig, parent_pid: int) -> None:  # fmt: skip
+                        num_hand_joints: int, config: ViewerConfig, parent_pid: int, beat_name: str) -> None:  # fmt: skip
     """Child entry point (see the module docstring)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
+    heartbeat = HeartbeatWriter(beat_name)
     status_ch = ShmLatestArray((STATUS_DIM,), name=status_name)
     stop_ch = ShmLatestArray((1,), name=stop_name)
     status = np.zeros(STATUS_DIM)
@@ -71,9 +78,11 @@ def viewer_process_main(robot_name: str, ref_name: str, status_name: str, stop_n
         server.send(cmd)
     mark_ready(status, time.monotonic() - t0, server.zmq_port, server.web_port, server.sent)
     status_ch.publish(status)
+    heartbeat.beat()
     seen = {"robot": 0, "ref": 0}
 
     def update() -> None:
+        heartbeat.beat()  # also while the browser is backlogged: the loop is alive
         if server.backlogged():
             status[S["skipped"]] += 1
             return
@@ -92,6 +101,7 @@ def viewer_process_main(robot_name: str, ref_name: str, status_name: str, stop_n
         status_ch.publish(status)
 
     def watch() -> None:
+        heartbeat.beat()
         stop = stop_ch.read()
         if (stop is not None and stop.value[0] > 0) or os.getppid() != parent_pid:
             server.stop()
@@ -106,7 +116,7 @@ def viewer_process_main(robot_name: str, ref_name: str, status_name: str, stop_n
         ticker.stop()
         watcher.stop()
         server.close()
-        for ch in (robot_ch, ref_ch, status_ch, stop_ch):
+        for ch in (robot_ch, ref_ch, status_ch, stop_ch, heartbeat.channel):
             ch.close()
 
 
@@ -134,6 +144,7 @@ class ViewerProcess:
         self.reference = ShmLatestArray((1 + self.dim,))
         self.status = ShmLatestArray((STATUS_DIM,))
         self.stop_flag = ShmLatestArray((1,))
+        self.heartbeat = Heartbeat(period_s=max(HEARTBEAT_PERIOD_S, 1.0 / self.config.rate_hz))  # a beat per frame at least
         self.process = None
         self.starts = 0
         self._no_ref = np.zeros(1 + self.dim)
@@ -147,8 +158,10 @@ class ViewerProcess:
         target = mujoco_viewer_main if self.kind == "mujoco" else viewer_process_main
         self.process = ctx.Process(target=target, name=f"teleop-viewer-{self.kind}", daemon=True,
                                    args=(self.robot.name, self.reference.name, self.status.name, self.stop_flag.name,
-                                         self.hand, self.num_hand_joints, self.config, os.getpid()))  # fmt: skip
+                                         self.hand, self.num_hand_joints, self.config, os.getpid(),
+                                         self.heartbeat.name))  # fmt: skip
         self.process.start()
+        self.heartbeat.started()
         self.starts += 1
 
     @property
@@ -231,3 +244,4 @@ class ViewerProcess:
         for ch in (self.robot, self.reference, self.status, self.stop_flag):
             ch.close()
             ch.unlink()
+        self.heartbeat.close()

@@ -4,8 +4,10 @@
 its :meth:`~ViewerWorker.tick` on a non-critical worker at ``TeleopConfig.viewer_hz`` with
 :meth:`~ViewerWorker.setup` on every (re)start. A tick copies the newest robot measurement and
 reference row into the viewer's shared memory (never blocking: latest-only channels) and raises when
-the viewer process has exited, so the supervisor reports ``worker_failed`` and restarts it (setup
-starts a new process) after its back-off. When the viewer is ready its URL goes to stderr and into
+the viewer process has exited or stopped beating its heartbeat
+(:func:`~teleopit_teleop.runtime.heartbeat.check_child`, as the hands and camera workers: a child silent
+for 3 s is reported ``child_stalled`` and killed), so the supervisor reports ``worker_failed`` and
+restarts it (setup starts a new process) after its back-off. When the viewer is ready its URL goes to stderr and into
 ``/events`` (``viewer_ready``), again after each restart.
 """
 
@@ -17,6 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from teleopit_teleop.channels import LatestChannel
+from teleopit_teleop.runtime.heartbeat import check_child
 from teleopit_teleop.viewer.process import ViewerProcess, robot_row
 
 
@@ -41,9 +44,7 @@ class ViewerWorker:
 
     def tick(self) -> None:
         viewer = self.viewer
-        code = viewer.exitcode
-        if code is not None:
-            raise RuntimeError(f"viewer process exited with code {code}")
+        check_child("viewer", viewer.process, viewer.heartbeat, self.emit)  # exited or stalled (then killed): raises
         meas = self.robot_state.latest()
         if meas is not None:
             viewer.publish_robot(robot_row(meas.value))

@@ -208,3 +208,33 @@ def test_sigstopped_camera_process_is_killed_and_restarted(short_session, tmp_pa
     # Delivered, over the whole run (the stall included): below the 10 Hz target.
     assert s["camera"]["achieved_hz"] == pytest.approx(rt.camera.frames / (rt.t_stop - rt.t_start))
     assert s["camera"]["achieved_hz"] < s["camera"]["target_hz"]
+
+
+def test_sigstopped_viewer_process_is_killed_and_restarted(short_session, tmp_path):
+    """The viewer child beats too (its status updates stop while a browser is backlogged, its beats do not)."""
+    pytest.importorskip("meshcat", reason="meshcat is not installed (the [teleop] extra)")
+    from teleopit_teleop.hands_driver import MockHandDriver
+    from teleopit_teleop.robot.fake import FakeRobot
+    from teleopit_teleop.runtime.runtime import TeleopConfig, TeleopRuntime
+    from teleopit_teleop.runtime.safety import SafetyConfig
+    from teleopit_teleop.sources import ReplaySource
+
+    rec = tmp_path / "viewer.mcap"
+    cfg = TeleopConfig(robot="fake", auto_mocap_s=0.2, safety=SafetyConfig(kp_ramp_s=0.3), hands_process=False,
+                       viewer="meshcat", record=str(rec))  # fmt: skip
+    rt = TeleopRuntime(cfg, policy=ZeroPolicy(), robot=FakeRobot(), hand_driver=MockHandDriver(12),
+                       source=ReplaySource(short_session, loop=True, transport="inproc"))  # fmt: skip
+    acc = {"start": 0, "base": 0.0, "last": 0.0}
+
+    def updates(r) -> float:
+        """The viewer children's updates over all starts (each start's status counts from 0)."""
+        v = r.viewer
+        if v.starts != acc["start"]:
+            acc.update(start=v.starts, base=acc["base"] + acc["last"], last=0.0)
+        acc["last"] = max(acc["last"], v.field("updates"))
+        return acc["base"] + acc["last"]
+
+    st = _sigstop_run(rt, "viewer", lambda r: r.viewer.process if r.viewer.ready() else None, updates)
+    _check_stall_handled(rt, st, "viewer", rec)
+    assert rt.viewer.process.pid != st["child"].pid and rt.viewer.starts >= 2
+    assert not rt.supervisor.critical_failed.is_set()
