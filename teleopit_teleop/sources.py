@@ -40,6 +40,7 @@ from teleopit_teleop.inputs.bvh import DEFAULT_UDP_PORT, BvhReplaySource, BvhUdp
 from teleopit_teleop.inputs.source import RawListener, XRSource
 from teleopit_teleop.inputs.xrobotoolkit import XRoboToolkitSource
 from teleopit_teleop.session import Session, load_session
+from teleopit_teleop.synthetic import synthetic_operator
 
 __all__ = ["BridgeSource", "RawListener", "ReplaySource", "SourceOptions", "XRSource", "bridge_stats", "load_replay",
            "make_source"]  # fmt: skip
@@ -211,8 +212,6 @@ class SourceOptions:
 def load_replay(target: str) -> Session:
     """The session named by the part after ``replay:`` (``builtin`` or a file)."""
     if target == "builtin":
-        from teleopit_teleop.synthetic import synthetic_operator
-
         return synthetic_operator()
     return load_session(target)
 

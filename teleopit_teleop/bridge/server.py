@@ -41,6 +41,7 @@ from typing import Any, Self
 
 from teleopit_teleop.bridge import functions as fn
 from teleopit_teleop.bridge.clock import HeadsetClock
+from teleopit_teleop.bridge.discovery import DiscoveryBroadcaster
 from teleopit_teleop.bridge.droplog import DropLog
 from teleopit_teleop.bridge.protocol import (
     DATA_PORT,
@@ -263,8 +264,6 @@ class BridgeServer:
         thread.start()
         self._threads.append(thread)
         if cfg.discovery:
-            from teleopit_teleop.bridge.discovery import DiscoveryBroadcaster
-
             # listening on one address: announce that one only (a headset elsewhere could not connect)
             only = cfg.advertise_ip or (None if cfg.host in ("", "0.0.0.0") else cfg.host)
             try:

@@ -27,6 +27,7 @@ import numpy as np
 from teleopit_envs.body.errors import BodyInputError
 from teleopit_envs.body.frame import HumanFrame
 from teleopit_envs.body.mapping import SkeletonMapping, available_mappings, load_mapping
+from teleopit_envs.body.pico import smpl_rest_frame
 from teleopit_envs.body.reference import G1Reference
 from teleopit_envs.body.retargeter import BodyRetargeter, RetargetConfig, RetargetStats
 from teleopit_envs.math import quat as qm
@@ -84,8 +85,6 @@ class BodySpec:
 @functools.cache
 def pico_body_spec() -> BodySpec:
     """The PICO / XRoboToolkit body: SMPL 24, ``pico_smpl``, T-pose rest, torso ``spine3``."""
-    from teleopit_envs.body.pico import smpl_rest_frame
-
     rest = smpl_rest_frame()
     return BodySpec("pico_smpl", rest.joint_names, rest, None, "spine3", "", "PICO body")
 

@@ -56,6 +56,7 @@ from teleopit_envs.body.bvh import (
     BvhData,
     FkPlan,
     check_positions,
+    format_bvh,
     forward_kinematics,
     nominal_fps,
     parse_bvh,
@@ -135,8 +136,6 @@ class BvhSkeleton:
 
 def header_text(bvh: BvhData) -> str:
     """``HIERARCHY ... MOTION / Frames: 0 / Frame Time: dt`` of a parsed file (the UDP header)."""
-    from teleopit_envs.body.bvh import format_bvh
-
     return format_bvh(bvh.joints, bvh.frame_time, np.zeros((0, 0)))
 
 

@@ -27,6 +27,7 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_kinematics import tracked_body_state_w
 from teleopit_envs.robots.g1_model import G1Indices, SceneConfig
 from teleopit_envs.robots.g1_teleop import HAND_SIDES, NECK_CAMERA, NECK_JOINTS, build_teleop_spec
+from teleopit_envs.tracking.actuation import apply_actuation, pd_torque
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
 
 
@@ -43,8 +44,6 @@ class SimRobot(RobotLink):
     def __init__(
         self, hand: str | None = "linkerhand_l6_right", physics_dt: float = 0.005, actuation=None, period_s: float = 0.005
     ) -> None:
-        from teleopit_envs.tracking.actuation import apply_actuation
-
         self.torque_pd = actuation is not None and actuation.kind == "torque_pd"
         spec, layout = build_teleop_spec(hand, neck=True, scene=SceneConfig(timestep=physics_dt))
         apply_actuation(spec, actuation)
@@ -134,8 +133,6 @@ class SimRobot(RobotLink):
             if not self.torque_pd:
                 mujoco.mj_step(m, d)
             else:
-                from teleopit_envs.tracking.actuation import pd_torque
-
                 idx = self.idx
                 for _ in range(self.substeps):
                     d.ctrl[self._body_act] = pd_torque(

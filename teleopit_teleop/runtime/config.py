@@ -5,6 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import torch
+
+from teleopit_agents.policy import TrackingPolicy, is_twist2_name
+from teleopit_agents.policy import load_policy as load_any
+from teleopit_envs.paths import require_data
+from teleopit_envs.tracking.twist2 import ONNX_FILE
 from teleopit_teleop.channels import FreshnessConfig
 from teleopit_teleop.errors import TeleopitTeleopError
 from teleopit_teleop.runtime.modes import Mode
@@ -25,9 +31,6 @@ def resolve_policy(spec: str, robot: str = "sim") -> str:
     if robot == "g1":
         return str(DEFAULT_POLICY)
     try:
-        from teleopit_envs.paths import require_data
-        from teleopit_envs.tracking.twist2 import ONNX_FILE
-
         require_data(ONNX_FILE)
         import onnxruntime  # noqa: F401  (the [teleop] extra installs it)
 
@@ -42,12 +45,7 @@ def limit_threads() -> None:
     With torch's default (one OpenMP thread per core) a 29-output MLP took ~100 ms per call here
     instead of 0.5 ms, its spinning threads competing with the other loops for the 2 cores.
     """
-    try:
-        import torch
-
-        torch.set_num_threads(1)
-    except ImportError:  # pragma: no cover - torch is a dependency
-        pass
+    torch.set_num_threads(1)
     try:
         from threadpoolctl import threadpool_limits
 
@@ -137,9 +135,6 @@ class TeleopConfig:
 
 def load_policy(path: str, robot: str = "sim"):
     """The tracking policy (a ``.pt``/``.pt2`` export, a TWIST2 ONNX, or ``twist2``), or :class:`TeleopError` naming what to do."""
-    from teleopit_agents.policy import is_twist2_name
-    from teleopit_agents.policy import load_policy as load_any
-
     path = resolve_policy(path, robot)
     p = Path(path)
     if is_twist2_name(path) or p.suffix == ".onnx":
@@ -157,7 +152,6 @@ def load_policy(path: str, robot: str = "sim"):
             f"tracking policy {p} not found. Train one (`teleopit train`) and export it "
             f"(`teleopit export runs/g1track/checkpoint.pt --out assets/policies/g1track`), or pass --policy FILE.pt"
         )
-    from teleopit_agents.policy import TrackingPolicy
 
     try:
         return TrackingPolicy.load(p)

@@ -22,10 +22,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from teleopit_envs.body.pico import xr_frame_to_human
+from teleopit_envs.hands import SlsqpRetargeter, SolverSettings
+from teleopit_envs.hands.sides import side_hands
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_teleop.channels import FreshnessConfig, FreshnessMonitor, LatestChannel, Stamped
 from teleopit_teleop.reference_processor import ReferenceProcessor, RefPose, standing_pose
 from teleopit_teleop.robot.base import JointCommand, RobotLink, RobotMeasurement
+from teleopit_teleop.runtime.hand_process import HandRelax, pack_hands, retarget_row
 from teleopit_teleop.runtime.heartbeat import check_child
 from teleopit_teleop.runtime.modes import ButtonMapper, Entry, Mode, ModeMachine, Signal, Track, entry_actions, track
 from teleopit_teleop.runtime.policy_step import make_policy_step
@@ -120,9 +124,6 @@ class HandLoop(_PacedConsumer):
 
     def setup(self) -> None:
         """(Re)build the retargeters (on every worker start)."""
-        from teleopit_envs.hands import SlsqpRetargeter, SolverSettings
-        from teleopit_envs.hands.sides import side_hands
-
         if self.driver.num_joints == 0:
             self.retargeters = []
             return
@@ -135,8 +136,6 @@ class HandLoop(_PacedConsumer):
             self.events.emit("hands_unavailable", f"{self.hand}: {exc}")
 
     def tick(self) -> None:
-        from teleopit_teleop.runtime.hand_process import HandRelax, pack_hands, retarget_row
-
         msg = self._next_message()
         if msg is None:
             return
@@ -235,8 +234,6 @@ class ControlLoop:
 
     # ------------------------------------------------------------------ input
     def _ingest(self) -> Stamped[XRFrame] | None:
-        from teleopit_envs.body.pico import xr_frame_to_human
-
         msg = self.xr.latest()
         if msg is None or msg.seq == self._xr_seq:
             return msg

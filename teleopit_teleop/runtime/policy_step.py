@@ -19,7 +19,10 @@ from __future__ import annotations
 import numpy as np
 
 from teleopit_envs.tracking.contract import PolicyContract, paper_contract
+from teleopit_envs.tracking.observations import policy_observation
 from teleopit_envs.tracking.state import ReferenceFrame, RobotState
+from teleopit_envs.tracking.twist2 import Twist2Observation
+from teleopit_envs.tracking.wrappers import push_history
 
 #: What the reference processor's frames hold (every contract's reference quantities must be among them).
 PROCESSOR_QUANTITIES = (
@@ -50,9 +53,6 @@ class PaperPolicyStep:
 
     def __call__(self, robot: RobotState, ref: ReferenceFrame, last_action: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(raw action (29,), PD targets (29,))."""
-        from teleopit_envs.tracking.observations import policy_observation
-        from teleopit_envs.tracking.wrappers import push_history
-
         obs = policy_observation(robot, ref)
         if self.history is None:
             self.history = np.repeat(obs[:, None], self.contract.history_length, axis=1)
@@ -66,8 +66,6 @@ class Twist2PolicyStep:
     """TWIST2 (module docstring)."""
 
     def __init__(self, policy, contract: PolicyContract) -> None:
-        from teleopit_envs.tracking.twist2 import Twist2Observation
-
         self.policy, self.contract = policy, contract
         self.default_q = np.asarray(contract.actuation.default_joint_pos)
         self.obs = Twist2Observation(1, self.default_q, contract.history_length)

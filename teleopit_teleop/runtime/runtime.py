@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from teleopit_teleop.robot.sim import SimRobot
+from teleopit_teleop.robot.unitree import RobotBackendError
 from teleopit_teleop.runtime.config import (
     DEFAULT_POLICY,
     DEFAULT_SPEC,
@@ -41,6 +43,10 @@ from teleopit_teleop.runtime.wiring import (
     make_source,
 )
 from teleopit_teleop.runtime.workers import SWITCH_INTERVAL_S, EventLog, Supervisor, Worker
+from teleopit_teleop.video.sender import VideoConfig
+from teleopit_teleop.video.worker import RATE_HZ, VideoUnavailable, VideoWorker
+from teleopit_teleop.viewer.process import ViewerConfig, ViewerProcess
+from teleopit_teleop.viewer.worker import ViewerWorker
 
 __all__ = ["DEFAULT_POLICY", "DEFAULT_SPEC", "TeleopConfig", "TeleopError", "TeleopRuntime", "load_policy", "mode_names",
            "resolve_policy"]  # fmt: skip
@@ -71,7 +77,6 @@ class TeleopRuntime:
         self.xr, self.xr_hands, self.xr_view, self.retargeter = lp.xr, lp.xr_hands, lp.xr_view, lp.retargeter
         self.capture, self.control, self.view, self.link = lp.capture, lp.control, lp.view, lp.link
         self.hands, self.hand_process = lp.hands, lp.hand_process
-        from teleopit_teleop.robot.sim import SimRobot
 
         self.camera_feed: CameraFeed | None = None
         if c.camera and isinstance(self.robot, SimRobot):
@@ -89,9 +94,6 @@ class TeleopRuntime:
 
     def _add_video(self):
         """The WebRTC sender of the neck camera and its non-critical ``video`` worker (:mod:`teleopit_teleop.video.worker`)."""
-        from teleopit_teleop.video.sender import VideoConfig
-        from teleopit_teleop.video.worker import RATE_HZ, VideoUnavailable, VideoWorker
-
         c = self.config
         if self.camera_feed is None:
             raise TeleopError(f"--video {c.video} needs the neck camera: --robot sim with --camera on")
@@ -107,9 +109,6 @@ class TeleopRuntime:
 
     def _add_viewer(self):
         """The live viewer process and its non-critical ``viewer`` worker (:mod:`teleopit_teleop.viewer.worker`)."""
-        from teleopit_teleop.viewer.process import ViewerConfig, ViewerProcess
-        from teleopit_teleop.viewer.worker import ViewerWorker
-
         c = self.config
         viewer = ViewerProcess(self.robot.num_hand_joints, c.hand, ViewerConfig(rate_hz=c.viewer_hz), kind=c.viewer)
         vw = ViewerWorker(viewer, self.link.out, self.reference_vector, self.events.emit)
@@ -146,8 +145,6 @@ class TeleopRuntime:
 
     def _start_robot(self) -> None:
         """Connect the robot (hardware: DDS, first state); a robot with ``start_damped`` starts in DAMPING."""
-        from teleopit_teleop.robot.unitree import RobotBackendError
-
         try:
             self.robot.start()
         except RobotBackendError as exc:

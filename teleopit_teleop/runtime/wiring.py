@@ -12,18 +12,29 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from teleopit_envs.hands.model import load_hand
+from teleopit_envs.tracking.contract import ContractMismatchError, check_setup, paper_actuation, robot_xml_sha256
+from teleopit_teleop.camera import CameraProcess
 from teleopit_teleop.channels import LatestChannel
+from teleopit_teleop.hands_driver import MockHandDriver, SimHandDriver
+from teleopit_teleop.inputs.body import SourceBodyRetargeter, view_axes
+from teleopit_teleop.robot import make_robot as make_robot_backend
+from teleopit_teleop.robot.sim import SimRobot
+from teleopit_teleop.robot.unitree import RobotBackendError
 from teleopit_teleop.runtime.config import TeleopConfig, TeleopError
+from teleopit_teleop.runtime.hand_process import HandProcess
 from teleopit_teleop.runtime.heartbeat import check_child
 from teleopit_teleop.runtime.loops import ControlLoop, HandLoop, HandProcessLoop, RobotLinkLoop, ViewLoop, XRCapture
 from teleopit_teleop.runtime.modes import ModeMachine
+from teleopit_teleop.runtime.policy_step import PROCESSOR_QUANTITIES
 from teleopit_teleop.runtime.workers import EventLog, Supervisor, Worker
+from teleopit_teleop.sources import SourceOptions
+from teleopit_teleop.sources import make_source as make_source_from_spec
+from teleopit_teleop.vision import ViewpointConfig, ViewpointController
 
 
 def make_robot(config: TeleopConfig, policy):
     """The robot ``config.robot`` names (a torque-PD contract: the sim at its physics rate; refused on the G1)."""
-    from teleopit_teleop.robot import make_robot as make
-
     contract = getattr(policy, "contract", None)
     if contract is not None and contract.actuation.kind == "torque_pd":
         if config.robot == "g1":
@@ -33,8 +44,6 @@ def make_robot(config: TeleopConfig, policy):
                 "targets: not supported, run it with --robot sim"
             )
         if config.robot == "sim":
-            from teleopit_teleop.robot.sim import SimRobot
-
             return SimRobot(
                 config.hand,
                 physics_dt=contract.physics_dt,
@@ -43,11 +52,9 @@ def make_robot(config: TeleopConfig, policy):
             )
     try:
         if config.robot == "g1":
-            return make("g1", config.hand, net_iface=config.net_iface, domain_id=config.dds_domain)
-        return make(config.robot, config.hand)
+            return make_robot_backend("g1", config.hand, net_iface=config.net_iface, domain_id=config.dds_domain)
+        return make_robot_backend(config.robot, config.hand)
     except Exception as exc:
-        from teleopit_teleop.robot.unitree import RobotBackendError
-
         if isinstance(exc, RobotBackendError):
             raise TeleopError(str(exc)) from exc
         raise
@@ -58,9 +65,6 @@ def check_contract(config: TeleopConfig, policy, robot) -> None:
     contract = getattr(policy, "contract", None)
     if contract is None:
         return
-    from teleopit_envs.tracking.contract import ContractMismatchError, check_setup, paper_actuation, robot_xml_sha256
-    from teleopit_teleop.robot.sim import SimRobot
-    from teleopit_teleop.runtime.policy_step import PROCESSOR_QUANTITIES
 
     where = f"teleop runtime, --robot {config.robot}"
     kw: dict = {"control_dt": 1.0 / config.control_hz, "reference_quantities": PROCESSOR_QUANTITIES}
@@ -81,9 +85,6 @@ def check_contract(config: TeleopConfig, policy, robot) -> None:
 
 def make_hand_driver(robot):
     """The sim's hand driver on the sim robot, else a mock one with the robot's hand joints."""
-    from teleopit_teleop.hands_driver import MockHandDriver, SimHandDriver
-    from teleopit_teleop.robot.sim import SimRobot
-
     if isinstance(robot, SimRobot):
         return SimHandDriver(robot)
     return MockHandDriver(robot.num_hand_joints)
@@ -91,20 +92,15 @@ def make_hand_driver(robot):
 
 def make_source(config: TeleopConfig):
     """The source ``config.input`` names (:func:`teleopit_teleop.sources.make_source`)."""
-    from teleopit_teleop.sources import SourceOptions
-    from teleopit_teleop.sources import make_source as make
-
     c = config
     opts = SourceOptions(listen=c.listen, port=c.port, discovery=c.discovery, loop=True, transport=c.transport,
                          takeover=c.takeover, token=c.bridge_token)  # fmt: skip
-    return make(c.input, opts)
+    return make_source_from_spec(c.input, opts)
 
 
 def hand_model_available(hand: str) -> bool:
     """Whether the hand's model files load (else the thread loop reports ``hands_unavailable`` and holds)."""
     try:
-        from teleopit_envs.hands.model import load_hand
-
         load_hand(hand)
         return True
     except Exception:  # noqa: BLE001 - any missing file or bad config
@@ -130,8 +126,6 @@ class Loops:
 def build_loops(config: TeleopConfig, policy, robot, hand_driver, source, supervisor: Supervisor, events: EventLog,
                 modes: ModeMachine) -> Loops:  # fmt: skip
     """The loops for one session, each on a worker added to ``supervisor`` (table in :mod:`.loops`)."""
-    from teleopit_teleop.inputs.body import SourceBodyRetargeter
-
     c = config
     xr, xr_hands, xr_view = LatestChannel("xr/control"), LatestChannel("xr/hands"), LatestChannel("xr/view")
     view = ViewLoop(xr_view, None, c.view_hz)  # type: ignore[arg-type]
@@ -149,8 +143,6 @@ def build_loops(config: TeleopConfig, policy, robot, hand_driver, source, superv
     link.hold_q = control.default_q.copy()  # the policy's default pose until its first command
     hand_process = None
     if c.hands_process and hand_driver.num_joints and hand_model_available(c.hand):
-        from teleopit_teleop.runtime.hand_process import HandProcess
-
         hand_process = HandProcess(c.hand, hand_driver.num_joints, hand_driver.open_pose(), c.hands_hz)
         hands: HandLoop | HandProcessLoop = HandProcessLoop(hand_process, hand_driver, None, events)  # type: ignore[arg-type]
         capture.hooks.append(hand_process.submit)
@@ -170,8 +162,6 @@ def point_view(view: ViewLoop, events: EventLog, spec, mapping) -> None:
     """Point the view at a new skeleton's torso joint and local axes (PICO keeps the defaults)."""
     if spec.is_pico:
         return
-    from teleopit_teleop.inputs.body import view_axes
-    from teleopit_teleop.vision import ViewpointConfig, ViewpointController
 
     f, u = view_axes(mapping, spec.rest, spec.torso_joint)
     view.controller = ViewpointController(ViewpointConfig(forward_axis=tuple(f), up_axis=tuple(u)))
@@ -194,8 +184,6 @@ class CameraFeed:
 
 def add_camera(robot, hand: str, supervisor: Supervisor, events: EventLog) -> CameraFeed:
     """The camera process on ``robot`` (a sim) and its non-critical ``camera`` worker at twice its rate."""
-    from teleopit_teleop.camera import CameraProcess
-
     cam = CameraProcess(robot.model.nq, hand)
     feed = CameraFeed(cam)
 

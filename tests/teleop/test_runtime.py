@@ -281,6 +281,7 @@ def test_missing_hand_models_hold_the_open_pose(short_session, monkeypatch):
     monkeypatch.setattr(hm, "load_hand", missing)
     monkeypatch.setattr(hr, "load_hand", missing)
     monkeypatch.setattr(hs, "load_hand", missing)  # the thread loop's side_hands
+    monkeypatch.setattr("teleopit_teleop.runtime.wiring.load_hand", missing)  # hand_model_available
     rt, _robot = _runtime(short_session, hands_process=True)
     assert rt.hand_process is None  # falls back to the thread loop
     assert _run_for(rt, 1.5) == 0

@@ -80,6 +80,7 @@ def test_runtime_refuses_a_wrong_model_hash_by_name(tiny_session, monkeypatch):
     import teleopit_envs.tracking.contract as ct
 
     monkeypatch.setattr(ct, "robot_xml_sha256", lambda name: "f" * 64)
+    monkeypatch.setattr("teleopit_teleop.runtime.wiring.robot_xml_sha256", ct.robot_xml_sha256)  # check_contract's
     cfg = TeleopConfig(robot="sim", hands_process=False, camera=False)
     with pytest.raises(TeleopError, match="'robot.xml_sha256'"):
         TeleopRuntime(
