@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 
 def ensure_headless_gl() -> None:
     """Select EGL (Mesa) when there is no display and the user chose nothing (``osmesa`` fails here)."""
@@ -44,8 +46,6 @@ class SceneRenderer:
 
     def render(self, data, ghost_qpos=None, lookat=None):
         """(H, W, 3) uint8 image; the camera follows ``lookat`` (default: the root body)."""
-        import numpy as np
-
         mj = self._mj
         self.camera.lookat[:] = lookat if lookat is not None else data.xpos[1] * np.array([1, 1, 0]) + np.array([0, 0, 0.8])
         self.renderer.update_scene(data, camera=self.camera)
@@ -66,7 +66,6 @@ class SceneRenderer:
 
 def label(image, text: str):
     """Draw ``text`` in the top-left corner of ``image`` (uses Pillow)."""
-    import numpy as np
     from PIL import Image, ImageDraw
 
     img = Image.fromarray(image)

@@ -11,12 +11,11 @@ import numpy as np
 
 from teleopit_envs.body.frame import HumanFrame, HumanMotion
 from teleopit_envs.motion.clip import MotionClip
+from teleopit_envs.robots.g1_kinematics import G1Kinematics
 
 
 def clip_to_human_motion(clip: MotionClip) -> HumanMotion:
     """FK of every G1 body of ``clip`` as a :class:`HumanMotion` (bodies 1.. as joints)."""
-    from teleopit_envs.robots.g1_kinematics import G1Kinematics
-
     kin = G1Kinematics()
     model = kin.model
     clip = clip.in_model_order()

@@ -16,6 +16,7 @@ import numpy as np
 
 from teleopit_envs.body.ik_model import IkModel
 from teleopit_envs.motion.clip import MotionClip
+from teleopit_envs.robots.g1_kinematics import G1Kinematics
 
 CONTACT_HEIGHT_M = 0.02
 
@@ -52,8 +53,6 @@ class BodyReport:
 
 def foot_kinematics(clip: MotionClip, ik: IkModel) -> tuple[np.ndarray, np.ndarray]:
     """Per foot: lowest capsule height (T, 2) and foot-site positions (T, 2, 3), world frame."""
-    from teleopit_envs.robots.g1_kinematics import G1Kinematics
-
     kin = G1Kinematics(ik.model)
     clip = clip.in_model_order()
     names = [ik.model.geom(int(g)).name for g in ik.foot_geom_ids]

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from teleopit_envs.hands.keypoints import match_side, to_wrist_frame
+from teleopit_envs import paths
+from teleopit_envs.hands.keypoints import KEYPOINT_INDEX, match_side, to_wrist_frame
 from teleopit_envs.hands.methods import MethodUnavailable, make_method
 from teleopit_envs.hands.metrics import frame_metrics, summarize, timing_stats
 from teleopit_envs.hands.model import HandModel
@@ -72,8 +73,6 @@ PAPER_ABLATION_HAND = "linkerhand_l20_right"
 def load_paper_tables(path: Path | None = None) -> dict | None:
     """The paper's published tables (``paper_tables.json`` in the data root), or None if absent."""
     if path is None:
-        from teleopit_envs import paths
-
         root = paths.data_root()
         if root is None:
             return None
@@ -109,7 +108,6 @@ def run_method(
     solver.reset()
     fm, solve_s, qbar = [], [], []
     frame_idx = solver.kin.hand.config.thumb_frame
-    from teleopit_envs.hands.keypoints import KEYPOINT_INDEX
 
     fidx = tuple(KEYPOINT_INDEX[k] for k in frame_idx)
     for kp in frames_w:

@@ -17,8 +17,25 @@ import sys
 from pathlib import Path
 
 from teleopit_envs import paths
+from teleopit_envs.hands.bench import (
+    PAPER_ABLATION_HAND,
+    PAPER_HANDS,
+    PAPER_METHODS,
+    WARMUP_FRAMES,
+    load_paper_tables,
+    prepare_frames,
+    run_benchmark,
+    save_results,
+)  # fmt: skip
 from teleopit_envs.hands.config import HandConfigError, list_hands
+from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.methods import METHODS
+from teleopit_envs.hands.mirror import load_hand_or_mirror
+from teleopit_envs.hands.objective import ObjectiveWeights
+from teleopit_envs.hands.plots import plot_bars, plot_pose_strip
+from teleopit_envs.hands.recordings import RecordingError, load_recording
+from teleopit_envs.hands.retargeter import SolverSettings
+from teleopit_envs.hands.video import from_video_main as run
 
 
 def _limit_threads() -> str:
@@ -70,21 +87,6 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from dataclasses import replace
 
-    from teleopit_envs.hands.bench import (
-        PAPER_ABLATION_HAND,
-        PAPER_HANDS,
-        PAPER_METHODS,
-        WARMUP_FRAMES,
-        load_paper_tables,
-        prepare_frames,
-        run_benchmark,
-        save_results,
-    )  # fmt: skip
-    from teleopit_envs.hands.mirror import load_hand_or_mirror
-    from teleopit_envs.hands.objective import ObjectiveWeights
-    from teleopit_envs.hands.recordings import RecordingError, load_recording
-    from teleopit_envs.hands.retargeter import SolverSettings
-
     thread_note = _limit_threads()
     try:
         rec_path = args.recording or paths.require_data("hand_recordings/human_joint_right.pkl")
@@ -133,9 +135,6 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     results["settings"]["command"] = "teleopit bench hands " + " ".join(argv if argv is not None else sys.argv[1:])
     save_results(args.out, results, load_paper_tables() if paper_mode else False)
     if not args.no_plots:
-        from teleopit_envs.hands.kinematics import HandKinematics
-        from teleopit_envs.hands.plots import plot_bars, plot_pose_strip
-
         plot_bars(results, args.out)
         ours = {h.name: HandKinematics(h) for h in hands if "ours" in solutions.get(h.name, {})}
         if ours:
@@ -148,8 +147,6 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
 
 def from_video_main(argv: list[str] | None = None) -> int:
     """Entry point of ``teleopit hands from-video`` (:mod:`teleopit_envs.hands.video`)."""
-    from teleopit_envs.hands.video import from_video_main as run
-
     return run(argv)
 
 

@@ -25,7 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from teleopit_envs import paths
+from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS, load_paper_tables, run_benchmark
+from teleopit_envs.hands.cli import _limit_threads
+from teleopit_envs.hands.model import load_hand
 from teleopit_envs.hands.objective import ObjectiveWeights
+from teleopit_envs.hands.recordings import RecordingError, load_recording
 from teleopit_envs.hands.retargeter import SolverSettings
 
 
@@ -81,9 +86,6 @@ def at_or_below(row: dict, published: list[float], columns: list[str]) -> bool:
 
 def run_sweep(keypoints: np.ndarray, variants: tuple[Variant, ...], hand_names: list[str], log=print) -> dict:
     """``ours`` on every hand for every variant; returns ``{variant: {hand: row}}`` plus settings."""
-    from teleopit_envs.hands.bench import run_benchmark
-    from teleopit_envs.hands.model import load_hand
-
     hands = [load_hand(n) for n in hand_names]
     out: dict = {"variants": {}, "definitions": {}}
     for v in variants:
@@ -103,8 +105,6 @@ def run_sweep(keypoints: np.ndarray, variants: tuple[Variant, ...], hand_names: 
 
 def sweep_markdown(sweep: dict, paper: dict | None, recording: str) -> str:
     """Per variant and hand ``E_dir / E_dist`` (and pinch / free E_dist), hands at or below the paper."""
-    from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS
-
     cross = (paper or {}).get("hands_cross", {})
     cols, prow = cross.get("columns", []), cross.get("rows", {})
     by_name = {v: k for k, v in PAPER_HANDS.items()}
@@ -141,8 +141,6 @@ def plot_front(sweep: dict, paper: dict | None, out: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS
-
     by_name = {v: k for k, v in PAPER_HANDS.items()}
     cross = (paper or {}).get("hands_cross", {})
     cols, prow = cross.get("columns", []), cross.get("rows", {})
@@ -174,10 +172,6 @@ def plot_front(sweep: dict, paper: dict | None, out: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``python -m teleopit_envs.hands.dist_analysis``."""
-    from teleopit_envs import paths
-    from teleopit_envs.hands.bench import PAPER_HANDS, load_paper_tables
-    from teleopit_envs.hands.recordings import RecordingError, load_recording
-
     p = argparse.ArgumentParser(prog="python -m teleopit_envs.hands.dist_analysis", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--recording", type=Path, default=None, help="default: hand_recordings/human_joint_right.pkl")
@@ -187,8 +181,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     try:
-        from teleopit_envs.hands.cli import _limit_threads
-
         _limit_threads()
         rec = load_recording(args.recording or paths.require_data("hand_recordings/human_joint_right.pkl"))
     except (RecordingError, paths.DataNotFoundError) as err:

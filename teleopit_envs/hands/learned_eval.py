@@ -17,14 +17,15 @@ import json
 
 import numpy as np
 
+from teleopit_envs import paths
 from teleopit_envs.hands.env import HandRetargetEnv
 from teleopit_envs.hands.methods import make_method
+from teleopit_envs.hands.mirror import load_hand_or_mirror
+from teleopit_envs.hands.recordings import load_recording
 
 
 def env_scores(hand: str, keypoints: np.ndarray, methods: list[str]) -> dict[str, dict[str, float]]:
     """Per method: ``reward``, ``e_dir_deg``, ``e_dist_mm`` (env means), ``dq_mean`` / ``dq_p95`` vs the first."""
-    from teleopit_envs.hands.mirror import load_hand_or_mirror
-
     env = HandRetargetEnv(load_hand_or_mirror(hand), recording=keypoints)
     out: dict[str, dict[str, float]] = {}
     qs: dict[str, np.ndarray] = {}
@@ -48,9 +49,6 @@ def env_scores(hand: str, keypoints: np.ndarray, methods: list[str]) -> dict[str
 
 
 def main(argv: list[str] | None = None) -> int:
-    from teleopit_envs import paths
-    from teleopit_envs.hands.recordings import load_recording
-
     p = argparse.ArgumentParser(prog="python -m teleopit_envs.hands.learned_eval", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
     p.add_argument("--hand", default="linkerhand_l6_right")

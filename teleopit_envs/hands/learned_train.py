@@ -26,8 +26,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from teleopit_envs.hands.env import HandRetargetEnv
+from teleopit_envs.hands.learned import HandPolicyMLP, save_policy
 from teleopit_envs.hands.model import load_hand
 from teleopit_envs.hands.pose_sampler import random_motion
 from teleopit_envs.hands.retargeter import SlsqpRetargeter
@@ -59,10 +61,6 @@ def expert_dataset(hand: str, frames: int, episode: int, seed: int, log=print) -
 
 def train(data: dict[str, np.ndarray], steps: int, hidden: tuple[int, ...], lr: float, batch: int, seed: int, log=print):
     """Fit :class:`~teleopit_envs.hands.learned.HandPolicyMLP`; returns the net and its train / val MSE."""
-    import torch
-
-    from teleopit_envs.hands.learned import HandPolicyMLP
-
     torch.manual_seed(seed)
     val = data["episode"] % 20 == 19
     x, y = torch.from_numpy(data["obs"]), torch.from_numpy(data["act"])
@@ -108,9 +106,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    import torch
-
-    from teleopit_envs.hands.learned import save_policy
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()

@@ -28,6 +28,9 @@ import mujoco
 import numpy as np
 from scipy.optimize import least_squares
 
+from teleopit_envs.hands.config import load_hand_config, resolve_model_path
+from teleopit_envs.hands.model import build_spec
+
 
 @dataclass(frozen=True)
 class Closure:
@@ -167,9 +170,6 @@ def rohand_coupling_table(model: mujoco.MjModel) -> str:
 def rohand_open_model() -> mujoco.MjModel:
     """RoHand's model with its loops open (no couplings), as the fit needs it."""
     from dataclasses import replace
-
-    from teleopit_envs.hands.config import load_hand_config, resolve_model_path
-    from teleopit_envs.hands.model import build_spec
 
     cfg = replace(load_hand_config("oymotion_rohand_right"), coupling="none", couplings=())
     return build_spec(cfg, resolve_model_path(cfg.model), meshes=False).compile()

@@ -28,10 +28,10 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from teleopit_envs.hands.config import HandConfig, HandConfigError, load_hand_config, resolve_model_path
+from teleopit_envs.hands.config import HAND_CONFIG_DIR, HandConfig, HandConfigError, load_hand_config, resolve_model_path
 from teleopit_envs.hands.coupling import coupling_from_model
 from teleopit_envs.hands.keypoints import KEYPOINT_NAMES
-from teleopit_envs.hands.model import HandModel, build_spec
+from teleopit_envs.hands.model import HandModel, build_spec, load_hand
 
 M = np.diag([1.0, -1.0, 1.0])
 
@@ -141,9 +141,6 @@ def load_hand_or_mirror(name: str, model_dir=None) -> HandModel:
     Raises:
         HandConfigError: neither exists (the message lists the configured hands).
     """
-    from teleopit_envs.hands.config import HAND_CONFIG_DIR
-    from teleopit_envs.hands.model import load_hand
-
     if name.endswith("_left") and not (HAND_CONFIG_DIR / f"{name}.toml").is_file():
         twin = name.removesuffix("_left") + "_right"
         if (HAND_CONFIG_DIR / f"{twin}.toml").is_file():

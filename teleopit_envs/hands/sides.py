@@ -12,6 +12,7 @@ mirrored (:func:`~teleopit_envs.hands.keypoints.match_side`), as before.
 from __future__ import annotations
 
 from teleopit_envs.hands.config import HandConfigError
+from teleopit_envs.hands.mirror import load_mirrored_hand
 from teleopit_envs.hands.model import HandModel, load_hand
 
 SIDES = ("left", "right")
@@ -22,7 +23,6 @@ def side_hands(hand: str | HandModel) -> tuple[HandModel, HandModel]:
     right = load_hand(hand) if isinstance(hand, str) else hand
     if right.config.side != "right":
         return right, right
-    from teleopit_envs.hands.mirror import load_mirrored_hand
 
     try:
         left = load_mirrored_hand(right.config)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import Bounds, minimize
 
 try:  # SciPy >= 1.16: the C port of SLSQP, reverse-communication interface
     from scipy.optimize._slsqplib import slsqp as _slsqp_step
@@ -98,8 +99,6 @@ class BoundedSlsqp:
         return SlsqpResult(x=x, fun=float(fx), nit=int(state["iter"]), nfev=nfev, mode=int(mode))
 
     def _solve_minimize(self, fun, grad, x):  # pragma: no cover - fallback for other SciPy versions
-        from scipy.optimize import Bounds, minimize
-
         res = minimize(fun, x, jac=grad, method="SLSQP", bounds=Bounds(self.lower, self.upper),
                        options={"maxiter": self.max_iter, "ftol": self.ftol})  # fmt: skip
         return SlsqpResult(x=res.x, fun=float(res.fun), nit=int(res.nit), nfev=int(res.nfev), mode=int(res.status))

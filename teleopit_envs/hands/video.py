@@ -32,6 +32,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import imageio_ffmpeg
 import numpy as np
 
 from teleopit_envs.errors import TeleopitEnvsError
@@ -106,8 +107,6 @@ def read_frames(path: Path, max_frames: int | None = None) -> tuple[float, Itera
     Raises:
         VideoError: missing file, or ffmpeg cannot decode it.
     """
-    import imageio_ffmpeg
-
     if not path.is_file():
         raise VideoError(f"{path}: no such video file")
     reader = imageio_ffmpeg.read_frames(str(path))

@@ -9,14 +9,13 @@ import numpy as np
 from teleopit_envs.motion.clip import MotionClip
 from teleopit_envs.motion.resample import angular_velocity_from_quats, finite_difference, resample, smooth
 from teleopit_envs.paths import cache_dir
+from teleopit_envs.robots.g1_kinematics import G1Kinematics
 
 _FK_VERSION = 1
 
 
 def _run_fk(clip: MotionClip) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(T,14,3) tracked-body positions, (T,14,4) their quats, (T,2) foot-site heights, in the world."""
-    from teleopit_envs.robots.g1_kinematics import G1Kinematics
-
     kin = G1Kinematics()
     clip = clip.in_model_order()
     pos, quat, feet = kin.poses_over_time(clip.root_pos, clip.root_quat_wxyz, clip.joint_pos, site_ids=kin.site_ids())

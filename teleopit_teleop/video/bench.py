@@ -19,14 +19,16 @@ import time
 
 import numpy as np
 
+from teleopit_teleop.video.client import VideoReceiver
+from teleopit_teleop.video.ice import restrict_host_addresses
+from teleopit_teleop.video.pattern import mean_abs_error, pattern, read_id
+from teleopit_teleop.video.sender import VideoConfig, WebRTCVideoSender
+
 
 def _sender_main(conn, rate_hz: float, seconds: float, width: int, height: int) -> None:
     import io
 
     from PIL import Image
-
-    from teleopit_teleop.video.pattern import pattern
-    from teleopit_teleop.video.sender import VideoConfig, WebRTCVideoSender
 
     n = int(seconds * rate_hz) + int(5 * rate_hz)
     jpegs = []
@@ -57,10 +59,6 @@ def _sender_main(conn, rate_hz: float, seconds: float, width: int, height: int) 
 
 
 def run(seconds: float = 30.0, rate_hz: float = 10.0, width: int = 320, height: int = 240) -> dict:
-    from teleopit_teleop.video.client import VideoReceiver
-    from teleopit_teleop.video.ice import restrict_host_addresses
-    from teleopit_teleop.video.pattern import mean_abs_error, pattern, read_id
-
     restrict_host_addresses("127.0.0.1")
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe()

@@ -23,6 +23,7 @@ from collections.abc import Callable
 import numpy as np
 
 from teleopit_teleop.errors import TeleopitTeleopError
+from teleopit_teleop.video.ice import restrict_host_addresses
 
 
 class SignallingError(TeleopitTeleopError, RuntimeError):
@@ -135,8 +136,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--save", default=None, help="save the last frame (PNG) here")
     args = p.parse_args(argv)
     from urllib.parse import urlparse
-
-    from teleopit_teleop.video.ice import restrict_host_addresses
 
     restrict_host_addresses(urlparse(args.url).hostname or "127.0.0.1")
     try:

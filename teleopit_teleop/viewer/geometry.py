@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import meshcat.geometry as mg
 import mujoco
 import numpy as np
 
@@ -110,8 +111,6 @@ def mesh_arrays(model: mujoco.MjModel, mesh_id: int) -> tuple[np.ndarray, np.nda
 
 def _geometry(model: mujoco.MjModel, g: int, mesh_cell: float):
     """The meshcat geometry of geom ``g`` and an extra local rotation (or ``None`` for skipped types)."""
-    import meshcat.geometry as mg
-
     t, size = int(model.geom_type[g]), model.geom_size[g]
     extra = np.eye(4)
     if t == _T.mjGEOM_MESH:

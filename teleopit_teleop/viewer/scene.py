@@ -16,8 +16,11 @@ dicts meshcat's ``lower()`` produces, for :meth:`~teleopit_teleop.viewer.server.
 
 from __future__ import annotations
 
+import meshcat.geometry as mg
 import mujoco
 import numpy as np
+from meshcat.commands import SetObject
+from meshcat.path import Path
 
 from teleopit_envs.robots.g1_kinematics import G1Kinematics
 from teleopit_teleop.viewer.geometry import GeomVisual, body_matrices, bone_matrix, model_visuals, rgb_int
@@ -31,10 +34,6 @@ REFERENCE_OPACITY = 0.45
 
 def set_object(path: str, geometry, rgba: np.ndarray | None = None, color: int | None = None, opacity: float = 1.0) -> dict:
     """``SetObject(geometry, MeshPhongMaterial(...), path).lower()``."""
-    import meshcat.geometry as mg
-    from meshcat.commands import SetObject
-    from meshcat.path import Path
-
     if rgba is not None:
         color, opacity = rgb_int(rgba), float(rgba[3])
     material = mg.MeshPhongMaterial(color=color if color is not None else 0xAAAAAA, opacity=opacity)
@@ -92,8 +91,6 @@ class RobotScene:
 
     def load_commands(self) -> list[dict]:
         """The geometry, sent once (robot geoms with their local poses, reference spheres and bones)."""
-        import meshcat.geometry as mg
-
         cmds = []
         names = {int(b): p for b, p in zip(self.bodies, self.body_paths, strict=True)}
         for v in self.visuals:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 
+import meshcat.servers.zmqserver as zs
 import umsgpack
 from meshcat.servers.zmqserver import ZMQWebSocketBridge, find_node
 from tornado.websocket import WebSocketClosedError
@@ -49,8 +50,6 @@ class LocalMeshcatServer:
     """
 
     def __init__(self, zmq_port: int | None = None, web_port: int | None = None) -> None:
-        import meshcat.servers.zmqserver as zs
-
         self._loop = asyncio.new_event_loop()
         asyncio.set_event_loop(self._loop)
         saved = zs.DEFAULT_ZMQ_PORT, zs.DEFAULT_FILESERVER_PORT
