@@ -23,6 +23,7 @@ import numpy as np
 
 from benchmarks import bench_tracking as bt
 from benchmarks.machine import machine_record, snapshot
+from teleopit_agents.policy import TrackingPolicy
 
 DEFAULT_DIR = Path("assets/policies/ablations")
 VARIANTS = {"full": "full", "no_history": "w/o history", "no_rewind": "w/o rewind"}
@@ -80,8 +81,6 @@ def policy_meta(path: Path) -> dict:
     if side.exists():
         return json.loads(side.read_text())
     try:
-        from teleopit_agents.policy import TrackingPolicy
-
         return dict(TrackingPolicy.load(path).meta)
     except Exception:  # noqa: BLE001  (metadata is optional)
         return {}

@@ -16,6 +16,7 @@ import sys
 import time
 
 import gymnasium as gym
+import mujoco.batch
 import numpy as np
 
 import teleopit_envs  # noqa: F401
@@ -57,8 +58,6 @@ def run_env(n: int, threads: int, steps: int, motions: str, record: bool = False
 
 def replay_physics(env, rec: dict, threads: int, qpos0: np.ndarray, qvel0: np.ndarray) -> float:
     """Env-steps/s of physics alone over the recorded sequence (same batched model, 4 substeps a step)."""
-    import mujoco.batch
-
     core = env.unwrapped.core
     batch = mujoco.batch.Batch(core.model, nsim=core.num_envs, nthread=threads)
     qpos, qvel, ctrl = batch.bind("qpos"), batch.bind("qvel"), batch.bind("ctrl")

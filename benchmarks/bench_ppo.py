@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Self
 
 import numpy as np
+import torch
 
 from benchmarks.machine import _others_cpu_cores, machine_record, snapshot
 from teleopit_agents.config import apply_overrides, preset
@@ -167,7 +168,6 @@ def main(argv: list[str] | None = None) -> int:
         if not sep or not rest:
             parser.error(f"--variant {v!r}: expected LABEL=field=value[,field=value]")
         variants[label] = rest.split(",")
-    import torch
 
     num_envs = args.num_envs or preset("cpu").num_envs
     start = snapshot()

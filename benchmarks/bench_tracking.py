@@ -49,7 +49,7 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from benchmarks.machine import machine_record, snapshot
-from teleopit_agents.policy import load_policy
+from teleopit_agents.policy import is_twist2_name, load_policy
 from teleopit_envs import paths
 from teleopit_envs.motion.dataset import load_motions, windows
 from teleopit_envs.paths import data_root
@@ -822,7 +822,6 @@ def main(argv: list[str] | None = None) -> int:
     try:
         subsets = parse_subsets(args.motions, args.subset)
         cfg = cfg_from_args(args)
-        from teleopit_agents.policy import is_twist2_name
 
         for p in args.policy:
             if not is_twist2_name(p) and not Path(p).exists():

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import imageio
+import mujoco
 import numpy as np
 
 from teleopit_envs.math.quat import apply_inverse, slerp
@@ -45,8 +46,6 @@ def default_demo_clip():
 
 def pd_replay(clip, seconds: float = 6.0, video: Path | None = None, fps_video: int = 25, size=(400, 304)) -> PDReplayResult:
     """Run the two PD replays side by side (and render them when ``video`` is given)."""
-    import mujoco
-
     ref = build_reference(clip, fps=50.0)
     model = build_g1_model()
     idx = G1Indices.from_model(model)

@@ -26,6 +26,8 @@ import mujoco.batch
 from dm_control import mujoco as dm_mujoco
 from dm_control.mujoco.wrapper import core as dm_core
 
+from teleopit_envs.hands.env import HandRetargetEnv
+
 
 class PhysicsBinding(Protocol):
     """A task's Physics and the two moments the dm env tells it about."""
@@ -70,8 +72,6 @@ class HandPhysics:
     """The hand env's own kinematics model and data as a Physics (see the module docstring)."""
 
     def __init__(self, env, fps: float = 30.0):
-        from teleopit_envs.hands.env import HandRetargetEnv
-
         if not isinstance(env, HandRetargetEnv):
             raise TypeError(f"HandPhysics needs a HandRetargetEnv, got {type(env).__name__}")
         if fps <= 0:

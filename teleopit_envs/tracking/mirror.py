@@ -37,6 +37,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+import torch
 
 from teleopit_envs.math import quat as qm
 from teleopit_envs.robots import g1_constants as g1
@@ -110,8 +111,6 @@ class SignedPermutation:
 
     def __call__(self, x):
         if _is_torch(x):
-            import torch
-
             key = (x.device, x.dtype)
             if key not in self._torch:
                 self._torch[key] = (
@@ -200,8 +199,6 @@ def mirror_bodies(x):
 
 def _like(x, sign: np.ndarray):
     if _is_torch(x):
-        import torch
-
         return torch.as_tensor(sign, dtype=x.dtype, device=x.device)
     return sign.astype(np.asarray(x).dtype if np.issubdtype(np.asarray(x).dtype, np.floating) else np.float64)
 

@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import functools
 import logging
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+import mujoco
 import numpy as np
 
 from teleopit_envs.math import quat as qm
@@ -32,9 +33,6 @@ from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_kinematics import G1Kinematics as Fk
 from teleopit_envs.robots.g1_teleop import NECK_CAMERA, NECK_JOINTS, build_teleop_spec
 from teleopit_teleop.recording.topics import EVENTS, ROBOT_STATE, TopicSpec
-
-if TYPE_CHECKING:
-    import mujoco
 
 log = logging.getLogger(__name__)
 
@@ -283,8 +281,6 @@ def transforms_msg(
 
     ``p_rel = R_parent^T (p - p_parent)``, ``q_rel = conj(q_parent) q`` (MuJoCo's quaternion routines, for speed).
     """
-    import mujoco
-
     t = stamp(timestamp_ns)
     out = []
     inv, p_rel, q_rel = np.empty(4), np.empty(3), np.empty(4)
