@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from teleopit_envs import paths
 from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS, load_paper_tables, run_benchmark
@@ -136,17 +137,13 @@ def sweep_markdown(sweep: dict, paper: dict | None, recording: str) -> str:
 
 def plot_front(sweep: dict, paper: dict | None, out: Path) -> Path:
     """E_dir against E_dist per hand, one point per variant, the published point as a star."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     by_name = {v: k for k, v in PAPER_HANDS.items()}
     cross = (paper or {}).get("hands_cross", {})
     cols, prow = cross.get("columns", []), cross.get("rows", {})
     variants = sweep["variants"]
     hands = list(next(iter(variants.values())))
-    fig, axes = plt.subplots(2, (len(hands) + 1) // 2, figsize=(4 * ((len(hands) + 1) // 2), 7), squeeze=False)
+    fig = Figure(figsize=(4 * ((len(hands) + 1) // 2), 7))  # no pyplot: no global backend to choose, nothing to close
+    axes = fig.subplots(2, (len(hands) + 1) // 2, squeeze=False)
     for ax, h in zip(axes.flat, hands, strict=False):
         for i, (name, rows) in enumerate(variants.items()):
             r = rows[h]
@@ -166,7 +163,6 @@ def plot_front(sweep: dict, paper: dict | None, out: Path) -> Path:
     fig.tight_layout()
     path = out / "dist_front.png"
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 

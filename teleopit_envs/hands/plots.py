@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from teleopit_envs.hands.keypoints import FINGER_JOINTS, FINGERS, KEYPOINT_INDEX
 from teleopit_envs.hands.kinematics import HandKinematics
@@ -16,14 +17,10 @@ def _chains() -> list[list[int]]:
 
 def plot_bars(results: dict, out: Path) -> Path:
     """E_dir and E_dist per hand and method."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     hands = list(results["hands"])
     methods = sorted({m for rows in results["hands"].values() for m in rows})
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4))
+    fig = Figure(figsize=(15, 4))  # no pyplot: no global backend to choose, nothing to close
+    axes = fig.subplots(1, 3)
     for ax, key, label in zip(axes, ("e_dir_deg", "e_dist_mm", "solve_ms_mean"),
                               ("E_dir (deg)", "E_dist (mm)", "solve mean (ms)")):  # fmt: skip
         width = 0.8 / max(1, len(methods))
@@ -36,7 +33,6 @@ def plot_bars(results: dict, out: Path) -> Path:
     fig.tight_layout()
     path = out / "bars.png"
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
 
 
@@ -51,14 +47,10 @@ def plot_pose_strip(
         kins: hand name -> kinematics.
         solutions: hand name -> ``(T, nq)`` full configurations from ``ours``.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     idx = np.linspace(0, len(frames_w) - 1, num).astype(int)
     rows = 1 + len(kins)
-    fig, axes = plt.subplots(rows, num, figsize=(2.2 * num, 2.2 * rows), squeeze=False)
+    fig = Figure(figsize=(2.2 * num, 2.2 * rows))
+    axes = fig.subplots(rows, num, squeeze=False)
     for c, t in enumerate(idx):
         skeletons = [("human", frames_w[t])]
         for name, kin in kins.items():
@@ -80,5 +72,4 @@ def plot_pose_strip(
     fig.tight_layout()
     path = out / "pose_strip.png"
     fig.savefig(path, dpi=100)
-    plt.close(fig)
     return path
