@@ -7,7 +7,7 @@ Same env (``make_vector_env(cfg)``, reward clip included), same budget flags (``
 paper / ``ppo.py``           SB3                              note
 ==========================  ===============================  =====================================
 24 steps per env             ``n_steps=24``
-5 epochs, 4 mini-batches     ``n_epochs=5``, ``batch_size=num_envs*24/4``
+epochs, 4 mini-batches       ``n_epochs=epochs``, ``batch_size=num_envs*24/4``  5 in the paper, 3 in ``cpu``
 gamma 0.99, lambda 0.95      ``gamma``, ``gae_lambda``
 clip 0.2, clipped value      ``clip_range=0.2``, ``clip_range_vf=0.2``   SB3: MSE of the clipped value only
                                                                     (rsl_rl: max of clipped / unclipped)

@@ -163,7 +163,8 @@ def test_presets_and_overrides():
     assert paper.network.conv_channels == (256, 128, 64) and paper.network.actor_hidden == (2048, 1024, 512, 256, 128)
     assert paper.network.init_std == 1.0 and paper.reward_clip_min is None
     cpu = apply_overrides(preset("cpu"), ["ppo.lr=3e-4", "num_envs=64"])
-    assert cpu.ppo.lr == 3e-4 and cpu.num_envs == 64 and cpu.ppo.epochs == 5 and cpu.ppo.minibatches == 4
+    assert cpu.ppo.lr == 3e-4 and cpu.num_envs == 64 and cpu.ppo.epochs == 3 and cpu.ppo.minibatches == 4
+    assert paper.ppo.epochs == 5 and paper.ppo.minibatches == 4  # the paper's PPO; cpu runs 3 epochs (measured)
     with pytest.raises(ValueError, match="no field 'bogus'"):
         apply_overrides(cpu, ["bogus=1"])
 
