@@ -147,7 +147,8 @@ def test_takeover_replaces_the_operator(bridge):
     second = bridge.client("SECOND")
     try:
         assert wait_for(lambda: bridge.server.client_serial == "SECOND")
-        assert "replaced" in bridge.kinds() and "FIRST" in bridge.detail("replaced")
+        # the swap is visible before its event goes out (the server emits after releasing its lock): wait for it
+        assert wait_for(lambda: "replaced" in bridge.kinds()) and "FIRST" in bridge.detail("replaced")
         assert bridge.server.stats().clients_replaced == 1
         assert _link_closed(first)
         assert _heartbeat_echoed(second)
