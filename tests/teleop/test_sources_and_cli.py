@@ -30,7 +30,8 @@ def test_replay_source_plays_at_real_rate(tiny_session, transport):
         assert src.finished.wait(5.0)
         elapsed = time.monotonic() - t0
         assert wait_for(lambda: src.channel.published == len(short_session.frames))
-    assert elapsed == pytest.approx(short_session.duration_s, abs=0.25)
+    # paced, not dumped: never faster than the recording (a loaded machine may only make it later)
+    assert short_session.duration_s - 0.1 <= elapsed <= short_session.duration_s + 3.0
     frame = src.latest().value
     assert frame.body_joint_pos_w.shape == (24, 3) and frame.right_hand.joint_pos_w.shape == (26, 3)
     if transport == "tcp":

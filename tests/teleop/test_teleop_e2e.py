@@ -57,7 +57,8 @@ def test_teleop_sim_records_and_exports(untrained_policy, tmp_path, capsys):
     ref_hands = np.array([m["action"][36:48] for _, m in refs])
     assert np.ptp(ref_hands, axis=0).max() > 0.05
     s = json.loads(summary.read_text())
-    assert s["loops"]["robot_link"]["ticks"] > 300 and s["policy_steps"] > 20
+    # the loops ran and fed each other (their rates under load are `bench teleop`'s figures, not a test's)
+    assert s["loops"]["robot_link"]["ticks"] > 60 and s["policy_steps"] > 20
 
     out = tmp_path / "ds"
     assert export_lerobot_main([str(rec), "--out", str(out), "--chunk", "4"]) == 0

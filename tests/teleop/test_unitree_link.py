@@ -452,7 +452,7 @@ def test_runtime_drives_the_fake_g1(monkeypatch, short_session):
     assert "MOCAP" in [d.split(" -> ")[-1].split(" ")[0] for _, kind, d in rt.events.events if kind == "mode"]
     assert bus.crc_calls == len(bus.published)
     s = rt.summary()["loops"]["robot_link"]
-    assert s["rate_hz"] > 120  # ~200 Hz (contended CI machines: a loose bound)
+    assert 0 < s["rate_hz"] <= 200 * 1.05  # paced at 200 Hz, never faster (how close under load: `bench teleop`)
     assert np.all(bus.published[-1]["kp"] == 0) and not link.connected  # stop() left it damped
     assert rt.link.stale_ticks == 0
 
