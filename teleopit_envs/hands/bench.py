@@ -256,12 +256,14 @@ def _ratio(ours: object, pub: object, key: str) -> str:
 
 
 def recording_label(results: dict) -> str:
-    """``<file name> (<frames> frames, <duplicates> exact duplicates)`` of a results dict."""
+    """``<file name>[ frames START:STOP] (<frames> frames, <duplicates> exact duplicates)`` of a results dict."""
     st = results.get("settings", {})
     name = Path(str(st.get("recording", "the recording"))).name
     dups = next((r.get("duplicates") for rows in results.get("hands", {}).values() for r in rows.values()), None)
     dup = f", {dups} exact duplicates" if dups is not None else ""
-    return f"{name} ({st.get('frames', '?')} frames{dup})"
+    rng = st.get("frame_range")
+    part = f" frames {rng}" if rng not in (None, ":") else ""
+    return f"{name}{part} ({st.get('frames', '?')} frames{dup})"
 
 
 def paper_markdown(results: dict, paper: dict | None) -> str:

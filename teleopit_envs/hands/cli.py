@@ -28,6 +28,7 @@ from teleopit_envs.hands.bench import (
     save_results,
 )  # fmt: skip
 from teleopit_envs.hands.config import HandConfigError, list_hands
+from teleopit_envs.hands.frame_range import format_frame_range, parse_frame_range, select_frames
 from teleopit_envs.hands.kinematics import HandKinematics
 from teleopit_envs.hands.methods import METHODS
 from teleopit_envs.hands.mirror import load_hand_or_mirror
@@ -65,8 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma list of {list(METHODS)} (default ours,ours-no-dist,ours-no-frame,mink; "
                         "with --hands paper: ours, plus the ablations on L20)")  # fmt: skip
     p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames")
-    p.add_argument("--stride", type=int, default=1, help="use every S-th frame")
+    p.add_argument("--frames", type=parse_frame_range, default=None, metavar="START:STOP",
+                   help="use only these frames of the recording (Python slice, e.g. 0:310 or 310:); "
+                        "applied before --stride and --max-frames")  # fmt: skip
+    p.add_argument("--max-frames", type=int, default=None, help="use only the first N frames (after --frames, --stride)")
+    p.add_argument("--stride", type=int, default=1, help="use every S-th frame (after --frames)")
     p.add_argument("--max-iter", type=int, default=60, help="SLSQP iterations (paper: 60)")
     p.add_argument("--ftol", type=float, default=1e-6, help="SLSQP ftol (paper: 1e-6)")
     p.add_argument("--landmark-ema", type=float, default=None, help="input EMA weight (ref. 0.65)")
@@ -91,6 +95,7 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     try:
         rec_path = args.recording or paths.require_data("hand_recordings/human_joint_right.pkl")
         rec = load_recording(rec_path, side=args.side)
+        kp = select_frames(rec.keypoints, args.frames, args.stride, args.max_frames)
         paper_mode = args.hands == "paper"
         if paper_mode:
             names = list(PAPER_HANDS.values())
@@ -124,12 +129,13 @@ def bench_hands_main(argv: list[str] | None = None) -> int:
     except (HandConfigError, RecordingError, paths.DataNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    kp = rec.keypoints[:: args.stride][: args.max_frames]
     side_note = f"{rec.side} hand" if rec.side else "side not recorded: fed as it is"
-    print(f"{rec.source}: {len(kp)} frames ({rec.num_bad} bad frames held; {side_note}); {thread_note}")
+    picked = f"--frames {format_frame_range(args.frames)}, stride {args.stride}"
+    print(f"{rec.source}: {len(kp)} frames ({picked}; {rec.num_bad} bad frames held; {side_note}); {thread_note}")
     results, solutions = run_benchmark(hands, methods, kp, weights, settings, human_side=rec.side,
                                        warmup=warmup, methods_for=methods_for)  # fmt: skip
     results["settings"]["recording"] = str(rec.source)
+    results["settings"]["frame_range"] = format_frame_range(args.frames)
     results["settings"]["bad_frames_held"] = rec.num_bad
     results["settings"]["threads"] = thread_note
     results["settings"]["command"] = "teleopit bench hands " + " ".join(argv if argv is not None else sys.argv[1:])

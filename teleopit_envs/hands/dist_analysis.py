@@ -10,7 +10,8 @@ how many hands are at or below the paper's E_dir and E_dist, and ``dist_front.pn
 against E_dist per hand, the published point beside). No solve times are recorded (the
 runs skip the warm-up).
 
-Example (a few CPU-minutes)::
+Example (a few CPU-minutes; ``--frames 0:310`` to choose on part of a recording, ``--frames 310:``
+to check on the rest)::
 
     OPENBLAS_NUM_THREADS=1 nice -n 10 python -m teleopit_envs.hands.dist_analysis --out /tmp/dist
 """
@@ -29,6 +30,7 @@ from matplotlib.figure import Figure
 from teleopit_envs import paths
 from teleopit_envs.hands.bench import PAPER_HAND_LABELS, PAPER_HANDS, load_paper_tables, run_benchmark
 from teleopit_envs.hands.cli import _limit_threads
+from teleopit_envs.hands.frame_range import format_frame_range, parse_frame_range, select_frames
 from teleopit_envs.hands.model import load_hand
 from teleopit_envs.hands.objective import ObjectiveWeights
 from teleopit_envs.hands.recordings import RecordingError, load_recording
@@ -173,13 +175,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recording", type=Path, default=None, help="default: hand_recordings/human_joint_right.pkl")
     p.add_argument("--hands", default=None, help="comma list (default: the paper's six)")
     p.add_argument("--variants", default=None, help="comma list of variant names (default: all)")
+    p.add_argument("--frames", type=parse_frame_range, default=None, metavar="START:STOP",
+                   help="use only these frames (Python slice, e.g. 0:310 or 310:); applied before --stride")  # fmt: skip
     p.add_argument("--stride", type=int, default=1)
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args(argv)
     try:
         _limit_threads()
         rec = load_recording(args.recording or paths.require_data("hand_recordings/human_joint_right.pkl"))
-    except (RecordingError, paths.DataNotFoundError) as err:
+        kp = select_frames(rec.keypoints, args.frames, args.stride)
+    except (RecordingError, paths.DataNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     names = [h.strip() for h in args.hands.split(",")] if args.hands else list(PAPER_HANDS.values())
@@ -187,14 +192,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.variants:
         want = [v.strip() for v in args.variants.split(",")]
         variants = tuple(v for v in DEFAULT_VARIANTS if v.name in want)
-    kp = rec.keypoints[:: args.stride]
     sweep = run_sweep(kp, variants, names)
     sweep["recording"] = str(rec.source)
+    sweep["frame_range"] = format_frame_range(args.frames)
     sweep["frames"] = len(kp)
     sweep["command"] = "python -m teleopit_envs.hands.dist_analysis " + " ".join(argv if argv is not None else sys.argv[1:])
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "dist_sweep.json").write_text(json.dumps(sweep, indent=2, default=float))
-    label = f"{Path(str(rec.source)).name} ({len(kp)} frames)"
+    rng = f" frames {sweep['frame_range']}" if args.frames is not None else ""
+    label = f"{Path(str(rec.source)).name}{rng} ({len(kp)} frames)"
     paper = load_paper_tables()
     (args.out / "dist_sweep.md").write_text(sweep_markdown(sweep, paper, label))
     plot_front(sweep, paper, args.out)
