@@ -24,6 +24,7 @@ the vendor's convention (some joints turn the other way on the real part, see do
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -115,6 +116,18 @@ def mirrored_config(right: HandConfig) -> HandConfig:
                    notes=f"mirror image of {right.name} (teleopit_envs.hands.mirror)")  # fmt: skip
 
 
+def mirrored_hand_spec(right: HandConfig | str, model_dir=None) -> tuple[HandConfig, Path, mujoco.MjSpec]:
+    """The left twin's config, the right's model file and the mirrored spec (uncompiled; no meshes).
+
+    Raises:
+        HandConfigError: the right hand cannot be mirrored (see :func:`mirror_spec`).
+    """
+    cfg = load_hand_config(right) if isinstance(right, str) else right
+    left = mirrored_config(cfg)
+    path = resolve_model_path(cfg.model, model_dir)
+    return left, path, mirror_spec(build_spec(cfg, path, meshes=False), cfg.source_file or cfg.name)
+
+
 def load_mirrored_hand(right: HandConfig | str, model_dir=None) -> HandModel:
     """A left hand built by mirroring a right hand's model (kinematics; no meshes).
 
@@ -122,14 +135,11 @@ def load_mirrored_hand(right: HandConfig | str, model_dir=None) -> HandModel:
         right: a right hand's config or configured name (e.g. ``"linkerhand_l6_right"``).
         model_dir: the hand-model folder (default as :func:`~teleopit_envs.hands.model.load_hand`).
     """
-    cfg = load_hand_config(right) if isinstance(right, str) else right
-    path = resolve_model_path(cfg.model, model_dir)
-    left = mirrored_config(cfg)
-    spec = mirror_spec(build_spec(cfg, path, meshes=False), cfg.source_file or cfg.name)
+    left, path, spec = mirrored_hand_spec(right, model_dir)
     try:
         model = spec.compile()
     except ValueError as err:
-        raise HandConfigError(f"{cfg.source_file}: mirrored model of {path} does not compile: {err}") from err
+        raise HandConfigError(f"{left.source_file}: mirrored model of {path} does not compile: {err}") from err
     site_ids = {k: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"kp_{k}") for k in KEYPOINT_NAMES if k in left.points}
     return HandModel(config=left, model=model, path=path, site_ids=site_ids, coupling=coupling_from_model(model))
 

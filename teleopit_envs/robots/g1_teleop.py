@@ -4,13 +4,19 @@ Built in code on :func:`teleopit_envs.robots.g1_model.build_g1_spec` (the XML is
 
 * **Hands.** The configured hand model (default ``linkerhand_l6_right``, loaded by
   :mod:`teleopit_envs.hands.model` with its couplings as joint equalities) is attached at each wrist's
-  palm site (prefix ``left_hand_`` / ``right_hand_``), fingers along the wrist's +x. The same right-hand
-  model goes on both wrists: a left hand is the mirror image of a right one, so the joint values that
-  pose a right hand like a mirrored left human hand pose a real left hand like the human's left hand
-  (the retargeter mirrors the left keypoints, ``keypoints.mirror_left_to_right``). Each active joint gets
-  a position actuator; passive joints follow through the equalities. Hand geoms do not collide. If the
-  hand model files are absent, a stand-in with the same active joint names and limits (hinges on small
-  capsules) is attached instead, so sizes and the runtime stay the same (reported as a warning).
+  palm site (prefix ``left_hand_`` / ``right_hand_``), fingers along the wrist's +x. The right wrist
+  carries the model; the left wrist carries the model the live runtime's left hand drives
+  (:func:`teleopit_envs.hands.sides.side_hands`): for a right hand its mirror image through the
+  hand's y axis (:func:`teleopit_envs.hands.mirror.mirrored_hand_spec`), so the two hands are mirror
+  images through the robot's sagittal plane for the same joint vector. The mirror keeps the right
+  model's joint names, order, signs and ranges, so both wrists have the same joint layout: the joint
+  state, actuators and recorded rows keep the layout they had when this robot carried the right model
+  on both wrists. A hand that cannot be mirrored (mesh-only kinematics, ``frame`` elements)
+  puts the right model on the left wrist too, with a warning; a left or unsided configured hand goes
+  on both wrists as it is. Each active joint gets a position actuator; passive joints follow through
+  the equalities. Hand geoms do not collide. If the hand model files are absent, a stand-in with the
+  same active joint names and limits (hinges on small capsules; mirrored on the left wrist) is
+  attached instead, so sizes and the runtime stay the same (reported as a warning).
 * **Neck.** ``neck_yaw_link`` (hinge about z) -> ``neck_pitch_link`` (hinge about y, positive looks
   down) on ``torso_link`` at head height, with a camera ``neck_camera`` looking along +x, position
   actuators ``neck_yaw``/``neck_pitch``.
@@ -29,7 +35,9 @@ import mujoco
 import numpy as np
 
 from teleopit_envs.hands.config import load_hand_config
-from teleopit_envs.hands.model import build_spec, load_hand
+from teleopit_envs.hands.mirror import mirror_spec, mirrored_hand_spec
+from teleopit_envs.hands.model import HandModel, build_spec, load_hand
+from teleopit_envs.hands.sides import UNMIRRORABLE
 from teleopit_envs.robots.g1_model import SceneConfig, build_g1_spec
 
 NECK_JOINTS = ("neck_yaw", "neck_pitch")
@@ -45,31 +53,52 @@ HAND_ARMATURE, HAND_DAMPING = 0.002, 0.05
 
 @dataclass(frozen=True)
 class HandLayout:
-    """Active joints of the configured hand (one side)."""
+    """Active joints of the configured hand (one side; both wrists share them)."""
 
     name: str
     joints: tuple[str, ...]
     lower: np.ndarray
     upper: np.ndarray
     stand_in: bool
+    #: The left wrist carries the mirror image of the right wrist's model (module docstring).
+    left_mirrored: bool = False
 
 
-def hand_layout(hand: str) -> tuple[HandLayout, mujoco.MjSpec]:
-    """The hand's active joints and a spec to attach (the real model, else a stand-in)."""
+def hand_specs(hand: str) -> tuple[HandLayout, dict[str, mujoco.MjSpec]]:
+    """The hand's active joints and a spec to attach at each wrist (``HAND_SIDES``; see the module docstring)."""
 
     try:
         model = load_hand(hand)
         cpl = model.coupling
         names = tuple(cpl.names)
-        spec = build_spec(model.config, model.path, meshes=False)
-        return HandLayout(hand, names, cpl.lower.copy(), cpl.upper.copy(), False), spec
+        right = build_spec(model.config, model.path, meshes=False)
     except Exception as exc:  # noqa: BLE001 - any missing file: fall back to a stand-in
         cfg = load_hand_config(hand)
         warnings.warn(f"hand model {hand!r} not loadable ({exc}); attaching a stand-in with 6 hinge joints", stacklevel=2)
         del cfg
         names = ("thumb_cmc_yaw", "thumb_cmc_pitch", "index_mcp_pitch", "middle_mcp_pitch", "ring_mcp_pitch", "pinky_mcp_pitch")
         lower, upper = np.zeros(6), np.array([1.54, 0.52, 1.57, 1.57, 1.57, 1.57])
-        return HandLayout(hand, names, lower, upper, True), _stand_in_spec(names, lower, upper)
+        specs = {"left": mirror_spec(_stand_in_spec(names, lower, upper)), "right": _stand_in_spec(names, lower, upper)}
+        return HandLayout(hand, names, lower, upper, stand_in=True, left_mirrored=True), specs
+    left = _mirrored_left(model)
+    layout = HandLayout(hand, names, cpl.lower.copy(), cpl.upper.copy(), stand_in=False, left_mirrored=left is not None)
+    if left is None:
+        left = build_spec(model.config, model.path, meshes=False)
+    return layout, {"left": left, "right": right}
+
+
+def _mirrored_left(model: HandModel) -> mujoco.MjSpec | None:
+    """The right hand's mirror image for the left wrist; ``None`` (the model itself) for a left or unsided
+    hand, or, with a warning saying why, for a right hand that cannot be mirrored (as ``side_hands``)."""
+    if model.config.side != "right":
+        return None
+    try:
+        return mirrored_hand_spec(model.config)[2]
+    except UNMIRRORABLE as exc:
+        warnings.warn(
+            f"hand {model.name!r}: no mirror image for the left wrist ({exc}); it carries the right model", stacklevel=3
+        )
+        return None
 
 
 def _stand_in_spec(names: tuple[str, ...], lower: np.ndarray, upper: np.ndarray) -> mujoco.MjSpec:
@@ -98,14 +127,14 @@ def build_teleop_spec(hand: str | None = "linkerhand_l6_right", neck: bool = Tru
     spec.modelname = "g1_teleop"
     layout = None
     if hand is not None:
+        layout, hspecs = hand_specs(hand)
         for side in HAND_SIDES:
-            layout, hspec = hand_layout(hand)
+            hspec = hspecs[side]
             _prepare_hand(hspec)
             site = spec.site(f"{side}_palm")
             frame = site.parent.add_frame(pos=list(site.pos), quat=list(HAND_MOUNT_QUAT))
             root = hspec.body("hand_base_link")
             frame.attach_body(root, f"{side}_hand_", "")
-        assert layout is not None
         for side in HAND_SIDES:
             for j, name in enumerate(layout.joints):
                 act = spec.add_actuator(

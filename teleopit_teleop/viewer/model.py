@@ -5,7 +5,10 @@ without their meshes (kinematics and contacts do not need them). The viewer need
 the same spec, loads the hand model once with its meshes (:func:`teleopit_envs.hands.model.load_hand`
 ``meshes=True``) and copies each visual mesh geom's vertices and faces *from that MjModel* into the
 spec (``add_mesh(uservert=..., userface=...)``) as a non-colliding group-2 geom on the same hand body
-of each wrist. Joints are unchanged, so the viewer model's ``qpos`` is the simulation's.
+of each wrist; where the left wrist carries the mirror image of the right model (``HandLayout.left_mirrored``)
+its copies are reflected too (vertices and geom pose through ``mirror.M``, faces in reverse order so the
+normals stay outward: no negative scale needed). Joints are unchanged, so the viewer model's ``qpos`` is
+the simulation's.
 
 A *state row* is what the runtime publishes for the robot and for the reference (the layout of
 ``/reference/action``): root position 3, root quaternion 4 (w, x, y, z), the 29 body joints, the hands'
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from teleopit_envs.hands.mirror import mirror_quat, mirror_vec
 from teleopit_envs.hands.model import load_hand
 from teleopit_envs.robots import g1_constants as g1
 from teleopit_envs.robots.g1_model import G1Indices
@@ -50,26 +54,30 @@ def build_viewer_model(hand: str | None = "linkerhand_l6_right") -> tuple[mujoco
     if hand is not None and layout is not None:
         names = tuple(f"{side}_hand_{j}" for side in HAND_SIDES for j in layout.joints)
         if not layout.stand_in:
-            _add_hand_meshes(spec, hand, HAND_SIDES)
+            _add_hand_meshes(spec, hand, HAND_SIDES, layout.left_mirrored)
     return spec.compile(), names
 
 
-def _add_hand_meshes(spec: mujoco.MjSpec, hand: str, sides: tuple[str, ...]) -> None:
+def _add_hand_meshes(spec: mujoco.MjSpec, hand: str, sides: tuple[str, ...], left_mirrored: bool = False) -> None:
     hm = load_hand(hand, meshes=True).model
     for side in sides:
+        flip = left_mirrored and side == "left"
         for g in range(hm.ngeom):
             if hm.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or hm.geom_group[g] > 2:
                 continue
             mid = int(hm.geom_dataid[g])
             v0, nv = int(hm.mesh_vertadr[mid]), int(hm.mesh_vertnum[mid])
             f0, nf = int(hm.mesh_faceadr[mid]), int(hm.mesh_facenum[mid])
+            vert, face = hm.mesh_vert[v0 : v0 + nv], hm.mesh_face[f0 : f0 + nf]
+            pos, quat = hm.geom_pos[g], hm.geom_quat[g]
+            if flip:
+                vert, face, pos, quat = mirror_vec(vert), face[:, ::-1], mirror_vec(pos), mirror_quat(quat)
             name = f"viewer_{side}_hand_geom{g}"
-            spec.add_mesh(name=name, uservert=hm.mesh_vert[v0 : v0 + nv].ravel().tolist(),
-                          userface=hm.mesh_face[f0 : f0 + nf].ravel().tolist())  # fmt: skip
+            spec.add_mesh(name=name, uservert=vert.ravel().tolist(), userface=face.ravel().tolist())
             body = spec.body(f"{side}_hand_{hm.body(int(hm.geom_bodyid[g])).name}")
             rgba = hm.mat_rgba[hm.geom_matid[g]] if hm.geom_matid[g] >= 0 else hm.geom_rgba[g]
-            geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, pos=hm.geom_pos[g].tolist(),
-                                 quat=hm.geom_quat[g].tolist(), rgba=[float(x) for x in rgba], group=2)  # fmt: skip
+            geom = body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name, pos=pos.tolist(),
+                                 quat=quat.tolist(), rgba=[float(x) for x in rgba], group=2)  # fmt: skip
             geom.contype, geom.conaffinity, geom.mass = 0, 0, 0.0
 
 

@@ -129,6 +129,34 @@ def test_rows_map_to_qpos_with_coupled_fingers_and_hand_meshes_at_the_fingertips
             assert np.linalg.norm(world - site, axis=1).min() < 0.006, (side, tip)
 
 
+@needs_hand
+def test_left_hand_meshes_are_the_right_ones_mirrored(scene):
+    """The left wrist carries the mirrored model, so its copied meshes are reflected: with a mirror-symmetric
+    row every left vertex is its right twin's at ``y -> -y`` (up to the G1's 10 µm shoulder offset) and every
+    face normal the right one's reflected (the faces' winding reversed: outward still)."""
+    m = scene.model
+    d = mujoco.MjData(m)
+    d.qpos[:] = scene.rows(_row(root=(0.0, 0.0, 0.79), hands=0.5), np.zeros(m.nq))
+    mujoco.mj_kinematics(m, d)
+    mirror = np.array([1.0, -1.0, 1.0])
+    offset = d.xpos[m.body("left_shoulder_pitch_link").id] - mirror * d.xpos[m.body("right_shoulder_pitch_link").id]
+
+    def world(mesh: str) -> tuple[np.ndarray, np.ndarray]:
+        mid = m.mesh(mesh).id
+        g = int(np.flatnonzero(m.geom_dataid == mid)[0])
+        verts = m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+        faces = m.mesh_face[m.mesh_faceadr[mid] : m.mesh_faceadr[mid] + m.mesh_facenum[mid]]
+        v = verts @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+        return v, np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+
+    meshes = [m.mesh(i).name for i in range(m.nmesh) if m.mesh(i).name.startswith("viewer_left_hand_")]
+    assert meshes
+    for name in meshes:
+        (vl, nl), (vr, nr) = world(name), world(name.replace("_left_", "_right_"))
+        np.testing.assert_allclose(vl, mirror * vr + offset, atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(nl, mirror * nr, atol=1e-9, err_msg=name)
+
+
 def test_scene_sends_moved_bodies_only(scene):
     m = scene.model
     row = _row()
