@@ -37,6 +37,7 @@ from benchmarks.bench_ppo import OthersMonitor
 from benchmarks.bench_tracking import BenchCfg, Subset, run_benchmark
 from teleopit_agents import ppo
 from teleopit_agents.config import apply_overrides, preset
+from teleopit_agents.critic_swap import CriticSwap
 from teleopit_agents.export import export
 from teleopit_envs.motion.dataset import DEFAULT_SPEC
 
@@ -70,8 +71,12 @@ def run(
     max_windows: int | None = None,
     resume: Path | None = None,
     env_steps: int | None = None,
+    new_critic: CriticSwap | None = None,
 ) -> dict:
-    """Train under one budget (``minutes`` of wall time, or ``env_steps`` done in this run), then evaluate."""
+    """Train under one budget (``minutes`` of wall time, or ``env_steps`` done in this run), then evaluate.
+
+    ``new_critic`` (with ``resume``): the actor resumed, a new critic warmed up first; the warm-up's env-steps are
+    part of the budget."""
     if (minutes is None) == (env_steps is None):
         raise ValueError(f"give exactly one budget: minutes={minutes!r}, env_steps={env_steps!r}")
 
@@ -86,7 +91,9 @@ def run(
     start = machine.snapshot()
     with OthersMonitor() as others:
         t0 = time.perf_counter()
-        last = ppo.train(cfg, resume=resume, progress=False, max_wall_s=max_wall_s, max_iterations=max_iterations)
+        last = ppo.train(
+            cfg, resume=resume, progress=False, max_wall_s=max_wall_s, max_iterations=max_iterations, new_critic=new_critic
+        )
         train_s = time.perf_counter() - t0
     paths = export(out / "run" / "checkpoint.pt", out / "policy", formats=("torchscript",))
     t1 = time.perf_counter()
@@ -100,6 +107,7 @@ def run(
     return {
         "config": config,
         "resumed_from": str(resume) if resume else None,
+        "new_critic": dataclasses.asdict(new_critic) if new_critic is not None else None,
         "overrides": overrides,
         "budget_minutes": minutes,
         "budget_env_steps": env_steps,
@@ -148,8 +156,17 @@ def main(argv: list[str] | None = None) -> int:
         help="start from this checkpoint instead of from scratch (variants that keep the network: the "
         "campaign's next M minutes under each)",
     )
+    p.add_argument(
+        "--new-critic",
+        type=int,
+        default=None,
+        metavar="WARMUP_ITERATIONS",
+        help="with --resume: keep the actor, a new critic (its network fields may change), value-only warm-up first",
+    )
     p.add_argument("overrides", nargs="*", help="field=value, e.g. ppo.desired_kl=0.02 num_envs=512")
     args = p.parse_args(argv)
+    if args.new_critic is not None and args.resume is None:
+        p.error("--new-critic needs --resume")
     if args.minutes is not None and args.minutes <= 0:
         p.error(f"--minutes must be > 0, got {args.minutes}")
     if args.env_steps is not None and args.env_steps <= 0:
@@ -166,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         args.max_windows,
         args.resume,
         args.env_steps,
+        CriticSwap(args.new_critic) if args.new_critic is not None else None,
     )
     (args.out / "learn.json").write_text(json.dumps(result, indent=2))
     v = result["val"]

@@ -29,7 +29,7 @@ def g1_xml_sha256() -> str | None:
         return None
 
 
-def _env_core(env):
+def env_core(env):
     """The batched core of a :func:`~teleopit_agents.env_factory.make_env` env (its per-env generators
     ``rngs``), or ``None``."""
     return getattr(env.vec.unwrapped, "core", None) if env is not None else None
@@ -53,7 +53,7 @@ def save_checkpoint(
         "g1_xml_sha256": g1_xml_sha256(),
         "obs_layout": observation_layout(cfg.env_id),
     }
-    core = _env_core(env)
+    core = env_core(env)
     if core is not None:
         state["rng"]["env"] = [r.bit_generator.state for r in core.rngs]
     tmp = path.with_suffix(".tmp")
@@ -76,12 +76,17 @@ def restore_checkpoint(ck: dict, actor, critic, optim, env) -> tuple[float, int,
     critic.load_state_dict(ck["critic"])
     if ck.get("optim") is not None:  # a slim checkpoint (shipped in assets/) has no optimiser state
         optim.load_state_dict(ck["optim"])
+    restore_rng(ck, env)
+    return ck["lr"], ck["env_steps"], ck["iteration"], ck.get("wall_s", 0.0)
+
+
+def restore_rng(ck: dict, env) -> None:
+    """Put torch's, numpy's and the env's per-env generators back to ``ck``'s states."""
     torch.set_rng_state(ck["rng"]["torch"])
     np.random.set_state(ck["rng"]["numpy"])
-    core = _env_core(env)
+    core = env_core(env)
     for r, s in zip(core.rngs if core is not None else [], ck["rng"].get("env", [])):
         r.bit_generator.state = s
-    return ck["lr"], ck["env_steps"], ck["iteration"], ck.get("wall_s", 0.0)
 
 
 def cfg_from_dict(d: dict) -> TrainCfg:

@@ -22,6 +22,7 @@ from torchrl.objectives.value import GAE
 
 from teleopit_agents.checkpoint import cfg_from_dict, g1_xml_sha256, load_checkpoint, restore_checkpoint, save_checkpoint
 from teleopit_agents.config import TrainCfg
+from teleopit_agents.critic_swap import CRITIC_FIELDS, CriticSwap, restore_actor_only
 from teleopit_agents.env_factory import make_env, make_vector_env
 from teleopit_agents.episode_stats import EpisodeStats
 from teleopit_agents.mirror_batch import mirrored_twin
@@ -117,17 +118,22 @@ def train(
     max_iterations: int | None = None,
     progress: bool = True,
     max_wall_s: float | None = None,
+    new_critic: CriticSwap | None = None,
 ) -> dict:
     """Train; returns the last iteration's log row. Checkpoints go to ``cfg.log_dir/checkpoint.pt``.
 
     ``max_wall_s``: stop at the last iteration boundary that the mean iteration time so far says ends before
     this many seconds of this call (a GPU burst on a lent machine must end with its checkpoint in hand).
     A resume refuses a change of network, observation layout or robot model (:mod:`teleopit_agents.resume`)
-    and logs every other change to ``resume_log.csv``.
+    and logs every other change to ``resume_log.csv``. ``new_critic`` (with ``resume``): keep the actor, replace
+    the critic (whose network fields may then change) and warm it up first (:mod:`teleopit_agents.critic_swap`).
     """
     t_call = time.perf_counter()
     ck = load_checkpoint(Path(resume)) if resume is not None and Path(resume).exists() else None
-    changes = check_resume(ck, cfg, g1_xml_sha256(), str(resume)) if ck is not None else []
+    if new_critic is not None and ck is None:
+        raise ValueError(f"new_critic needs a checkpoint to resume from; {resume} does not exist")
+    swap_fields = CRITIC_FIELDS if new_critic is not None else ()
+    changes = check_resume(ck, cfg, g1_xml_sha256(), str(resume), swap_fields) if ck is not None else []
     torch.manual_seed(cfg.seed)
     np.random.seed(cfg.seed)
     torch.set_num_threads(cfg.torch_threads)
@@ -145,7 +151,11 @@ def train(
     optim = torch.optim.Adam(params, lr=cfg.ppo.lr)
     lr, step, iteration, wall0 = cfg.ppo.lr, 0, 0, 0.0
     if ck is not None:
-        lr, step, iteration, wall0 = restore_checkpoint(ck, actor, critic, optim, env)
+        restore = restore_checkpoint if new_critic is None else restore_actor_only
+        lr, step, iteration, wall0 = restore(ck, actor, critic, optim, env)
+        if new_critic is not None:
+            swap = f"warm-up {new_critic.warmup_iterations} iterations at lr {new_critic.warmup_lr:g}"
+            changes = [*changes, ("(new critic)", "", swap)]
         log_changes(log_dir, changes, step, iteration, str(resume))
     else:
         warm_up_normalizers(cfg, env, actor, critic)
@@ -184,7 +194,11 @@ def train(
             flat = batch.select(*mb_keys).reshape(-1)
             if cfg.ppo.mirror:
                 flat = torch.cat([flat, mirrored_twin(flat, actor, critic, *policy_keys(cfg), tk)])
-            lr, kls, losses = run_epochs(cfg, flat, loss_module, actor_out, optim, params, lr)
+            warming = new_critic is not None and new_critic.warming_up(iteration - it0)
+            if warming:
+                _, kls, losses = run_epochs(cfg, flat, loss_module, actor_out, optim, params, new_critic.warmup_lr, True)
+            else:
+                lr, kls, losses = run_epochs(cfg, flat, loss_module, actor_out, optim, params, lr)
             # Normalisers learn from this batch only after the update, so that the policy being updated is the one
             # that collected the batch (updating them first shifts every action distribution and the KL-adaptive
             # learning rate collapses to its floor at once).
@@ -200,7 +214,7 @@ def train(
                 "steps_per_s": frames_per_batch / (t_collect + t_update),
                 "collect_share": t_collect / (t_collect + t_update),
                 "reward_per_step": float(batch.get(("next", "reward")).mean()),
-                "lr": lr,
+                "lr": new_critic.warmup_lr if warming else lr,
                 "kl": float(np.mean(kls)),
                 "loss_policy": float(lo[0]),
                 "loss_value": float(lo[1]),

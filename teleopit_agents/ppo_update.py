@@ -50,8 +50,12 @@ class LastOutput:
         self.last = output
 
 
-def run_epochs(cfg: TrainCfg, flat, loss_module, actor_out: LastOutput, optim, params, lr: float):
-    """``cfg.ppo.epochs`` epochs of mini-batches over ``flat``; returns ``(lr, kls, losses)``."""
+def run_epochs(cfg: TrainCfg, flat, loss_module, actor_out: LastOutput, optim, params, lr: float, critic_only: bool = False):
+    """``cfg.ppo.epochs`` epochs of mini-batches over ``flat``; returns ``(lr, kls, losses)``.
+
+    ``critic_only``: train the value loss alone at the fixed ``lr`` (a new critic's warm-up,
+    :mod:`teleopit_agents.critic_swap`): the actor's parameters get no gradient, so Adam leaves them as they are.
+    """
     mb_size = flat.shape[0] // cfg.ppo.minibatches
     kls, losses = [], []
     for _ in range(cfg.ppo.epochs):
@@ -63,11 +67,12 @@ def run_epochs(cfg: TrainCfg, flat, loss_module, actor_out: LastOutput, optim, p
             # collecting policy sets the learning rate of this step. The loss's own forward gives it.
             loc, scale = actor_out.last
             kl = float(gaussian_kl(mb.get("loc"), mb.get("scale"), loc.detach(), scale.detach()))
-            lr = adapt_lr(lr, kl, cfg.ppo.desired_kl, cfg.ppo.lr_min, cfg.ppo.lr_max)
+            if not critic_only:
+                lr = adapt_lr(lr, kl, cfg.ppo.desired_kl, cfg.ppo.lr_min, cfg.ppo.lr_max)
             for g in optim.param_groups:
                 g["lr"] = lr
-            loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-            optim.zero_grad()
+            loss = out["loss_critic"] if critic_only else out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+            optim.zero_grad(set_to_none=True)  # None, not zero: Adam skips a parameter without a gradient
             loss.backward()
             torch.nn.utils.clip_grad_norm_(params, cfg.ppo.max_grad_norm)
             optim.step()

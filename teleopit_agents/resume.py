@@ -57,20 +57,29 @@ def config_changes(saved: dict, cfg: TrainCfg) -> list[tuple[str, Any, Any]]:
     return [(k, old.get(k), new[k]) for k in sorted(new) if k not in IGNORED_FIELDS and norm(old.get(k)) != norm(new[k])]
 
 
-def check_resume(checkpoint: dict, cfg: TrainCfg, xml_sha256: str | None, path: str = "checkpoint") -> list[tuple[str, Any, Any]]:
+def check_resume(
+    checkpoint: dict,
+    cfg: TrainCfg,
+    xml_sha256: str | None,
+    path: str = "checkpoint",
+    critic_fields: tuple[str, ...] = (),
+) -> list[tuple[str, Any, Any]]:
     """Raise :class:`ResumeRefused` on a locked change; return the other changes.
 
     Args:
         checkpoint: what ``torch.load`` gave for the checkpoint.
         cfg: the configuration the resumed run will use.
         xml_sha256: the G1 XML's hash on this machine (None: the model is not reachable, nothing to compare).
+        critic_fields: network fields that may change because the critic is replaced
+            (:data:`teleopit_agents.critic_swap.CRITIC_FIELDS` with ``--new-critic``; none otherwise).
     """
     changes = config_changes(checkpoint["cfg"], cfg)
     for name, before, after in changes:
-        if name.split(".")[0] in LOCKED_FIELDS:
+        if name.split(".")[0] in LOCKED_FIELDS and name not in critic_fields:
+            hint = " (a critic field changes only with --new-critic)" if name.startswith("network.critic") else ""
             raise ResumeRefused(
                 f"{path}: cannot resume with {name} = {after!r}: the checkpoint's weights were trained "
-                f"with {name} = {before!r} (network and env id are fixed for a run; start a new run instead)"
+                f"with {name} = {before!r} (network and env id are fixed for a run; start a new run instead){hint}"
             )
     saved_layout = checkpoint.get("obs_layout", observation_layout(checkpoint["cfg"]["env_id"]))
     layout = observation_layout(cfg.env_id)

@@ -4,6 +4,7 @@ Examples:
     teleopit train --config cpu total_env_steps=5e6 num_envs=256
     teleopit train --config cpu --resume runs/g1track/checkpoint.pt
     teleopit train --resume runs/g1track/checkpoint.pt ppo.desired_kl=0.02 --max-minutes 60
+    teleopit train --resume runs/g1track/checkpoint.pt --new-critic network.critic_history=False
     teleopit train --algo sb3-ppo --config cpu
 """
 
@@ -16,6 +17,7 @@ from pathlib import Path
 
 from teleopit_agents.checkpoint import cfg_from_dict, load_checkpoint
 from teleopit_agents.config import apply_overrides, preset
+from teleopit_agents.critic_swap import CriticSwap
 from teleopit_agents.ppo import train
 from teleopit_agents.resume import ResumeRefused
 from teleopit_agents.safe_load import UnsafePolicyFileError
@@ -43,8 +45,21 @@ def main(argv: list[str] | None = None) -> int:
         default=None,
         help="stop with a checkpoint at the last iteration that ends before this wall time",
     )
+    parser.add_argument(
+        "--new-critic",
+        action="store_true",
+        help="with --resume: keep the actor, replace the critic (network.critic_history / critic_hidden may change), "
+        "train only its value loss for --critic-warmup iterations first",
+    )
+    parser.add_argument(
+        "--critic-warmup", type=int, default=CriticSwap.warmup_iterations, help="iterations (default %(default)s)"
+    )
+    parser.add_argument("--critic-warmup-lr", type=float, default=CriticSwap.warmup_lr, help="(default %(default)g)")
     parser.add_argument("overrides", nargs="*", help="field=value, e.g. total_env_steps=2e6 ppo.lr=3e-4")
     args = parser.parse_args(argv)
+    if args.new_critic and (args.resume is None or not args.resume.exists() or args.algo != "torchrl-ppo"):
+        parser.error(f"--new-critic needs --resume with an existing TorchRL checkpoint (got --resume {args.resume})")
+    swap = CriticSwap(args.critic_warmup, args.critic_warmup_lr) if args.new_critic else None
     cfg = preset(args.config)
     pairs = [
         o if not o.startswith("total_env_steps=") else f"total_env_steps={int(float(o.split('=')[1]))}" for o in args.overrides
@@ -84,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             max_iterations=args.max_iterations,
             progress=not args.no_progress,
             max_wall_s=None if args.max_minutes is None else 60.0 * args.max_minutes,
+            new_critic=swap,
         )
     except (ResumeRefused, MotionFileError) as exc:  # MotionFileError: a bad motions= file or dataset spec
         print(f"teleopit train: {exc}", file=sys.stderr)
