@@ -3,8 +3,10 @@
 Both use the paper's PPO (24 steps per env, 5 epochs, 4 mini-batches, lr 5e-4 adapted to a KL of 0.01 by
 the rsl_rl rule, gamma 0.99, lambda 0.95, clip 0.2 with a clipped value loss, per-mini-batch advantage
 normalisation, entropy 0.005, value coefficient 1.0 with an L2 loss, max grad norm 1.0), except that ``cpu``
-runs 3 epochs instead of 5: measured in session 5 (docs/agents.md, "How well it learns"), 1.35x the env-steps
-per second on 2 cores with no difference in the learning figure per env-step that 614,400 env-steps could show.
+runs 3 epochs instead of 5 and its critic has no history encoder (``network.critic_history=False``; the actor
+keeps its encoder): measured in sessions 5 and 6 (docs/agents.md, "The variant table"), 1.35x and then ~1.6x
+the env-steps per second on 2 cores, with no difference in the learning figure per env-step that 614,400
+env-steps could show. ``paper`` keeps 5 epochs and the critic's encoder.
 
 ``cpu`` narrows the networks so the learner keeps up with 2 cores (Conv1d 64-32-16, MLP 512-256-128) and,
 as measured (see docs/agents.md), starts at std 0.5 with the per-step reward clipped at >= 0: with the
@@ -80,7 +82,7 @@ class TrainCfg:
 def preset(name: str) -> TrainCfg:
     """The named preset."""
     if name == "cpu":
-        return TrainCfg(ppo=PPOCfg(epochs=3))
+        return TrainCfg(ppo=PPOCfg(epochs=3), network=NetworkCfg(critic_history=False))
     if name == "paper":
         return TrainCfg(
             preset="paper",
